@@ -1,0 +1,244 @@
+"""The CPG-actor-critic learner: critic with TD(lambda) (eqs. 2-5), Gaussian actor (eqs. 10-12)
+with policy-gradient eligibility traces (eqs. 6-8).
+
+The agent never resets: the paper's task is one continuing run in a changing environment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CriticConfig:
+    """Basis functions of the critic V(s1..s4): a normalised Gaussian network on a grid.
+
+    Each feature gets ``n`` centres spread evenly over ``[lo, hi]``; the value is clipped to that range
+    first. The grid's normalised activations are the product of per-feature normalised Gaussians (the
+    normalisation of a full grid factorises), so evaluating the 7 x 5 x 5 x 5 units costs one outer
+    product. A constant bias feature lets the critic track the mean reward quickly (a grid unit only
+    sees its share of each TD update).
+    """
+
+    s1_centres: int = 12
+    """s1 (heading error) is an angle: its centres are spread evenly around the whole circle and the
+    Gaussians use the wrapped angular distance, so V is smooth across +-180 deg and has a slope
+    toward the target from every heading (a clipped range left V flat beyond its ends)."""
+    s2_centres: int = 5
+    s2_range_rad: tuple[float, float] = (0.0, 3.0)
+    """s2 (summed |joint angle|) range."""
+    s3_centres: int = 5
+    s3_range: tuple[float, float] = (0.0, 30.0)
+    """s3 (summed left MN output) range."""
+    s4_centres: int = 5
+    s4_range: tuple[float, float] = (0.0, 30.0)
+    """s4 (summed right MN output) range."""
+    width: float = 1.0
+    """Gaussian standard deviation in units of the centre spacing."""
+    bias_feature: bool = True
+    """Add a constant feature (the critic's bias)."""
+
+    def __post_init__(self) -> None:
+        if self.s1_centres < 2:
+            raise ValueError(f"s1_centres: must be >= 2, got {self.s1_centres}")
+        for name in ("s2", "s3", "s4"):
+            n = getattr(self, f"{name}_centres")
+            rng = getattr(self, "s2_range_rad" if name == "s2" else f"{name}_range")
+            if n < 1:
+                raise ValueError(f"{name}_centres: must be >= 1, got {n}")
+            if len(rng) != 2 or not (np.isfinite(rng).all() and rng[1] > rng[0]):
+                raise ValueError(f"{name} range must be two finite numbers lo < hi, got {rng}")
+        if not (self.width > 0 and math.isfinite(self.width)):
+            raise ValueError(f"width: must be positive, got {self.width}")
+
+
+class GaussianGridBasis:
+    """Normalised Gaussian basis over the four features, as configured by :class:`CriticConfig`."""
+
+    def __init__(self, cfg: CriticConfig) -> None:
+        self.cfg = cfg
+        n1 = cfg.s1_centres
+        self._s1_centres = -math.pi + (np.arange(n1) + 0.5) * (2 * math.pi / n1)
+        self._s1_inv_width = 1.0 / (cfg.width * 2 * math.pi / n1)
+        specs = [
+            (cfg.s2_centres, cfg.s2_range_rad),
+            (cfg.s3_centres, cfg.s3_range),
+            (cfg.s4_centres, cfg.s4_range),
+        ]
+        self._centres = [np.linspace(lo, hi, n) for n, (lo, hi) in specs]
+        self._lo = np.array([lo for _, (lo, _) in specs])
+        self._hi = np.array([hi for _, (_, hi) in specs])
+        self._inv_width = [
+            1.0 / (cfg.width * ((hi - lo) / (n - 1) if n > 1 else (hi - lo))) for n, (lo, hi) in specs
+        ]
+        self.size = n1 * int(np.prod([n for n, _ in specs])) + (1 if cfg.bias_feature else 0)
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        """Activations phi(s), shape (size,), for features s = (s1, s2, s3, s4)."""
+        dist = np.remainder(s[0] - self._s1_centres + math.pi, 2 * math.pi) - math.pi
+        g = np.exp(-0.5 * (dist * self._s1_inv_width) ** 2)
+        parts = [g / g.sum()]
+        rest = np.clip(s[1:4], self._lo, self._hi)
+        for d in range(3):
+            g = np.exp(-0.5 * ((rest[d] - self._centres[d]) * self._inv_width[d]) ** 2)
+            parts.append(g / g.sum())
+        phi = np.multiply.outer(np.multiply.outer(parts[0], parts[1]), np.multiply.outer(parts[2], parts[3]))
+        phi = phi.ravel()
+        if self.cfg.bias_feature:
+            phi = np.append(phi, 1.0)
+        return phi
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Hyper-parameters of the actor-critic. Time-step quantities are per control interval."""
+
+    gamma: float = 0.98
+    """gamma, eq. (2): discount per control interval."""
+    lam: float = 0.9
+    """lambda, eqs. (4), (7): trace decay."""
+    critic_lr: float = 0.05
+    """alpha_v, eq. (5)."""
+    actor_lr: float = 2e-7
+    """alpha_pi, eq. (8), for the steering gains w1, w2 (s1 in the policy's units, see s1_scale)."""
+    actor_bias_lr: float = 2e-7
+    """alpha_pi for w3 (the common drive offset); the paper uses one rate for all three."""
+    sigma: float = 0.05
+    """sigma, eq. (10): standard deviation of the exploration noise on each drive (fixed)."""
+    s1_scale: float = 180.0 / math.pi
+    """Units of s1 in the policy mean, eqs. (11)-(12): degrees by default (the paper's weight sizes,
+    about 0.015, fit a per-degree s1)."""
+    drive_offset: float = 0.5
+    """The constant 0.5 of eqs. (11)-(12)."""
+    drive_min: float = 0.35
+    """Lower end of the band the policy's mean drive is projected into (see :func:`bound_drive`)."""
+    drive_max: float = 0.65
+    """Upper end of that band. 0.35-0.65 keeps both drives inside the CPG's oscillating range
+    (0.2-1.0) with room for the noise, and the drive difference within 0.3, beyond which the snake's
+    turn rate at friction 1 falls and then reverses (measured, README)."""
+    actor_warmup_s: float = 20.0
+    """Critic-only time at the start of a run before the actor's weights move."""
+    torque_cost: float = 1.0
+    """Weight of sum tau^2 in reward eq. (9) (paper: 1)."""
+    learning: bool = True
+    """False freezes every weight (the no-learning comparison run); noise is still applied."""
+    critic: CriticConfig = field(default_factory=CriticConfig)
+
+    def __post_init__(self) -> None:
+        checks = {
+            "gamma": 0 <= self.gamma < 1,
+            "lam": 0 <= self.lam <= 1,
+            "critic_lr": self.critic_lr >= 0,
+            "actor_lr": self.actor_lr >= 0,
+            "actor_bias_lr": self.actor_bias_lr >= 0,
+            "sigma": self.sigma > 0,
+            "s1_scale": self.s1_scale > 0,
+            "drive_min": self.drive_min >= 0,
+            "drive_max": self.drive_max > self.drive_min,
+            "actor_warmup_s": self.actor_warmup_s >= 0,
+            "torque_cost": self.torque_cost >= 0,
+        }
+        for name, ok in checks.items():
+            value = getattr(self, name)
+            if not (ok and math.isfinite(value)):
+                raise ValueError(f"{name}: out of range: {value!r}")
+
+
+DRIVE_FLOOR = 0.2
+"""Below this drive the CPG falls silent: the noisy drive is clipped to [DRIVE_FLOOR, DRIVE_CEILING]."""
+DRIVE_CEILING = 0.9
+"""Towards 1.0 the CPG's output turns tonic."""
+
+
+def bound_drive(mean_l: float, mean_r: float, lo: float, hi: float) -> tuple[float, float]:
+    """Project the policy's mean drives into the band [lo, hi], keeping their difference.
+
+    The difference d = (l - r) / 2 is clipped to +-(hi - lo) / 2 first, then the common part
+    m = (l + r) / 2 is shifted as little as needed for both drives to lie in the band. Unlike clipping
+    each drive, this never cancels a steering command: a saturated policy still turns the snake.
+    """
+    m = 0.5 * (mean_l + mean_r)
+    half = 0.5 * (hi - lo)
+    d = min(max(0.5 * (mean_l - mean_r), -half), half)
+    m = min(max(m, lo + abs(d)), hi - abs(d))
+    return m + d, m - d
+
+
+class ActorCritic:
+    """Critic V(s) = w_v . phi(s) and Gaussian actor with mean eqs. (11)-(12)."""
+
+    def __init__(self, cfg: LearnerConfig, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.rng = rng
+        self.basis = GaussianGridBasis(cfg.critic)
+        self.critic_weights = np.zeros(self.basis.size)
+        self.critic_trace = np.zeros(self.basis.size)
+        self.weights = np.zeros(3)
+        """Actor weights (w1, w2, w3), all starting at 0 (paper)."""
+        self.actor_trace = np.zeros(3)
+        self._actor_lr = np.array([cfg.actor_lr, cfg.actor_lr, cfg.actor_bias_lr])
+        self._phi = np.zeros(self.basis.size)
+        self._value = 0.0
+        self._policy_s1 = 0.0
+        self._noise = np.zeros(2)
+
+    # Policy -----------------------------------------------------------------
+    def mean_drive(self, s1_rad: float) -> tuple[float, float]:
+        """Eqs. (11)-(12): (u-bar_LN, u-bar_RN) for heading error s1 (rad)."""
+        w1, w2, w3 = self.weights
+        x = s1_rad * self.cfg.s1_scale
+        base = w3 + self.cfg.drive_offset
+        return w1 * x + base, w2 * x + base
+
+    def act(self, features: np.ndarray) -> tuple[float, float]:
+        """Observe s(t), draw u(t) from eq. (10) around the bounded mean, return the drives to apply.
+
+        Must be followed by :meth:`learn` with this step's outcome.
+        """
+        cfg = self.cfg
+        self._phi = self.basis(features)
+        self._value = float(self.critic_weights @ self._phi)
+        self._policy_s1 = features[0] * cfg.s1_scale
+        b_l, b_r = bound_drive(*self.mean_drive(features[0]), cfg.drive_min, cfg.drive_max)
+        self._noise = self.rng.standard_normal(2) * cfg.sigma
+        u_l = min(max(b_l + self._noise[0], DRIVE_FLOOR), DRIVE_CEILING)
+        u_r = min(max(b_r + self._noise[1], DRIVE_FLOOR), DRIVE_CEILING)
+        return u_l, u_r
+
+    @property
+    def value(self) -> float:
+        """V(s(t)) of the last observed state."""
+        return self._value
+
+    # Learning ---------------------------------------------------------------
+    def learn(self, reward: float, next_features: np.ndarray, actor_active: bool = True) -> float:
+        """Apply eqs. (2)-(8) for the transition s(t) -> s(t+1) with reward r(t); return delta(t).
+
+        The noise u - mean is drawn around the *bounded* mean and always reaches the CPG, so it keeps
+        carrying information even when the policy's mean is saturated; the eligibility eq. (6) treats
+        the bound as the identity (a straight-through gradient). Inside the band this is the exact
+        gradient of ln pi. The exact gradient through a saturated bound is zero, which left a
+        wrong-sign policy stuck for good in probes (snake parked pointing backwards).
+        """
+        cfg = self.cfg
+        next_value = float(self.critic_weights @ self.basis(next_features))
+        delta = reward + cfg.gamma * next_value - self._value  # eq. (2)
+        decay = cfg.gamma * cfg.lam
+        self.critic_trace *= decay  # eq. (4)
+        self.critic_trace += self._phi  # eq. (3): dV/dw_v = phi(s)
+        # Eq. (6) for the Gaussian eq. (10) with means eqs. (11)-(12): d ln pi / d u-bar is
+        # (u - u-bar) / sigma^2, times d u-bar / dw = (s1, 0, 1) for the left drive, (0, s1, 1) for the
+        # right. The bound on the mean is passed straight through (see learn()).
+        n_l, n_r = self._noise / (cfg.sigma * cfg.sigma)
+        x = self._policy_s1
+        grad = np.array([n_l * x, n_r * x, n_l + n_r])
+        self.actor_trace *= decay  # eq. (7)
+        self.actor_trace += grad
+        if cfg.learning:
+            self.critic_weights += cfg.critic_lr * delta * self.critic_trace  # eq. (5)
+            if actor_active:
+                self.weights += self._actor_lr * delta * self.actor_trace  # eq. (8)
+        return delta

@@ -1,0 +1,109 @@
+"""``snakecpg bench``: the cost of one simulated second, measured in one process on one core.
+
+(a) bare ``mj_step`` of the same model at the same timestep with fixed controls (the floor);
+(b) the CPG alone (the same number of CPG steps as one simulated second of the coupled system);
+(c) the full training loop: CPG + muscle law + physics + features + learner + metrics.csv logging.
+
+Each is timed ``repeats`` times, interleaved, and the best (least disturbed) time is kept: this
+machine is shared and noisy, and ratios measured in one run are what to compare.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+
+from learning.config import ExperimentConfig
+from learning.experiment import Trainer
+from sim.coupled import CoupledSystem
+from sim.cpg import CPG
+
+
+def _pin_to_one_core() -> int | None:
+    """Pin this process to a single CPU (Linux); return it, or None where unsupported."""
+    try:
+        cpu = min(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpu})
+        return cpu
+    except (AttributeError, OSError):
+        return None
+
+
+def _time_physics(cfg: ExperimentConfig, sim_s: float) -> float:
+    system = CoupledSystem(cfg.system)
+    m, d = system.model, system.data
+    d.ctrl[:] = 0.05  # fixed controls
+    n = int(round(sim_s / cfg.system.model.timestep_s))
+    step = mujoco.mj_step
+    t0 = time.perf_counter()
+    for _ in range(n):
+        step(m, d)
+    return time.perf_counter() - t0
+
+
+def _time_cpg(cfg: ExperimentConfig, sim_s: float) -> float:
+    sc = cfg.system
+    cpg = CPG(sc.cpg, dt_s=sc.model.timestep_s / sc.cpg_substeps)
+    n = int(round(sim_s / sc.model.timestep_s)) * sc.cpg_substeps
+    t0 = time.perf_counter()
+    cpg.step(0.5, 0.5, n)
+    return time.perf_counter() - t0
+
+
+def _time_training(cfg: ExperimentConfig, sim_s: float, runs_dir: str) -> float:
+    trainer = Trainer(replace(cfg, duration_s=sim_s + 1.0), runs_dir=runs_dir, plots=False)
+    n = int(round(sim_s / cfg.system.control_interval_s))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        trainer.step()
+    elapsed = time.perf_counter() - t0
+    trainer.close()
+    return elapsed
+
+
+def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats: int = 3) -> dict:
+    """Measure (a), (b), (c); return real-time factors and ratios."""
+    cfg = cfg or ExperimentConfig()
+    cpu = _pin_to_one_core()
+    best = {"physics": np.inf, "cpg": np.inf, "training": np.inf}
+    with tempfile.TemporaryDirectory() as runs_dir:
+        # Warm-up: compile (or load cached) numba kernels and touch every code path once.
+        _time_physics(cfg, 0.2)
+        _time_cpg(cfg, 0.2)
+        _time_training(cfg, 0.5, runs_dir)
+        for _ in range(repeats):
+            best["physics"] = min(best["physics"], _time_physics(cfg, sim_s))
+            best["cpg"] = min(best["cpg"], _time_cpg(cfg, sim_s))
+            best["training"] = min(best["training"], _time_training(cfg, sim_s, runs_dir))
+    us_per_sim_s = {k: v / sim_s * 1e6 for k, v in best.items()}
+    return {
+        "sim_seconds_per_measurement": sim_s,
+        "repeats": repeats,
+        "pinned_cpu": cpu,
+        "physics_rtf": sim_s / best["physics"],
+        "cpg_rtf": sim_s / best["cpg"],
+        "training_rtf": sim_s / best["training"],
+        "training_over_physics": best["training"] / best["physics"],
+        "cpg_over_physics": best["cpg"] / best["physics"],
+        "us_per_sim_second": us_per_sim_s,
+    }
+
+
+def format_bench(result: dict) -> str:
+    """Human-readable table of :func:`run_bench`'s result."""
+    us = result["us_per_sim_second"]
+    lines = [
+        f"one core (cpu {result['pinned_cpu']}), best of {result['repeats']} x "
+        f"{result['sim_seconds_per_measurement']:g} simulated s",
+        f"{'part':<34}{'us per sim s':>14}{'real-time x':>13}",
+        f"{'(a) physics: bare mj_step':<34}{us['physics']:>14,.0f}{result['physics_rtf']:>13.1f}",
+        f"{'(b) CPG alone':<34}{us['cpg']:>14,.0f}{result['cpg_rtf']:>13.1f}",
+        f"{'(c) full training loop + logging':<34}{us['training']:>14,.0f}{result['training_rtf']:>13.1f}",
+        f"training_over_physics (c)/(a) = {result['training_over_physics']:.3f}",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,330 @@
+"""The CPG-coupled system: Ekeberg's CPG driving the MuJoCo snake through the muscle law eq. (1).
+
+The paper (Sec. 3) treats robot + CPG as one dynamical system that the learner controls through the
+two tonic drives (u_LN, u_RN). :class:`CoupledSystem` is that system: ``advance(u_ln, u_rn)`` holds the
+drives for one control interval, stepping the CPG and the physics together, and returns what happened
+over the interval.
+
+Sign conventions (see README):
+
+* Link angles phi are measured counter-clockwise about +z (MuJoCo's yaw), so a joint angle
+  q_i = phi_{i+1} - phi_i is positive when link i+1 is rotated counter-clockwise relative to link i.
+* Eq. (1) is kept literally, with all terms positive::
+
+      tau_i = K_m (MN_L(10i) - MN_R(10i)) + K_s (MN_L(10i) + MN_R(10i) + S_i) q_i + K_d dq_i/dt
+
+  and tau_i read as the torque about -z (clockwise) acting on link i+1. This is the reading under which
+  the stiffness and damping terms are restoring, as a muscle's must be; the MuJoCo motor (axis +z)
+  therefore receives ``ctrl_i = -tau_i``. With it, MN_L > MN_R bends the body concave to the left and
+  the snake turns left (tested in tests/test_coupled.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numba
+import numpy as np
+
+from sim import cpg as cpg_mod
+from sim.model import SnakeModelConfig, build_mjcf
+
+
+@dataclass(frozen=True)
+class MuscleConfig:
+    """Gains of the muscle law eq. (1). Torques in N m, angles in rad."""
+
+    k_m: float = 0.5
+    """K_m: gain of the active term on MN_L - MN_R (N m per unit MN output)."""
+    k_s: float = 0.3
+    """K_s: stiffness gain, multiplied by the co-contraction MN_L + MN_R + S_i (N m / rad)."""
+    tonic_stiffness: float = 0.1
+    """S_i: tonic stiffness, the same for every joint (in MN-output units)."""
+    k_d: float = 0.05
+    """K_d: damping (N m s / rad)."""
+
+    def __post_init__(self) -> None:
+        for name in ("k_m", "k_s", "tonic_stiffness", "k_d"):
+            value = getattr(self, name)
+            if not (value >= 0 and value < float("inf")):
+                raise ValueError(f"{name}: must be a non-negative finite number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class CoupledConfig:
+    """Everything that defines the CPG-coupled system."""
+
+    model: SnakeModelConfig = field(default_factory=SnakeModelConfig)
+    cpg: cpg_mod.CPGConfig = field(default_factory=cpg_mod.CPGConfig)
+    muscle: MuscleConfig = field(default_factory=MuscleConfig)
+    control_interval_s: float = 0.1
+    """How long one action (u_LN, u_RN) is held; a whole number of physics steps."""
+    cpg_substeps: int = 2
+    """CPG steps per physics step (CPG step = timestep / cpg_substeps). A 2 ms CPG step at time scale
+    2 is Ekeberg's network at 1 ms: frequency within 1.5 % of a 0.5 ms reference."""
+
+    def __post_init__(self) -> None:
+        if not (self.control_interval_s > 0 and self.control_interval_s < float("inf")):
+            raise ValueError(f"control_interval_s: must be positive, got {self.control_interval_s}")
+        ratio = self.control_interval_s / self.model.timestep_s
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(
+                "control_interval_s must be a whole multiple of model.timestep_s, got "
+                f"{self.control_interval_s} / {self.model.timestep_s}"
+            )
+        if self.cpg_substeps < 1:
+            raise ValueError(f"cpg_substeps: must be >= 1, got {self.cpg_substeps}")
+        if self.model.n_links - 1 > self.cpg.n_segments:
+            raise ValueError("the CPG needs at least one segment per joint")
+
+    @property
+    def steps_per_control(self) -> int:
+        """Physics steps per control interval."""
+        return int(round(self.control_interval_s / self.model.timestep_s))
+
+
+# Indices into the per-interval accumulator filled by the compiled step.
+ACC_HEAD_VX, ACC_HEAD_VY, ACC_HEAD_ABS_VY, ACC_TAU_SQ, ACC_STEPS = range(5)
+
+
+@numba.njit(cache=True, nogil=True)
+def _coupled_step(
+    state: np.ndarray,
+    u: np.ndarray,
+    csum: np.ndarray,
+    drive_left: float,
+    drive_right: float,
+    decay_d: np.ndarray,
+    decay_a: np.ndarray,
+    inv_count: np.ndarray,
+    extra_drive: np.ndarray,
+    reach: int,
+    substeps: int,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    joint_qadr: np.ndarray,
+    joint_dadr: np.ndarray,
+    joint_segment: np.ndarray,
+    gains: np.ndarray,
+    ctrl: np.ndarray,
+    torque: np.ndarray,
+    acc: np.ndarray,
+    target_cos: float,
+    target_sin: float,
+) -> None:
+    """One physics step's worth of CPG + muscle law: advance the CPG, write the motor controls.
+
+    Also accumulates, for the interval, the head's velocity in the target frame (qvel[0:2] is the head
+    link's world velocity: its root slides) and sum_i tau_i^2, the terms of reward eq. (9).
+    """
+    for _ in range(substeps):
+        cpg_mod.step(
+            state, u, csum, drive_left, drive_right, decay_d, decay_a, inv_count, extra_drive, reach
+        )
+    # u now holds the outputs at the start of the last CPG step (one CPG step, <= 2 ms, old):
+    # recomputing them would double the CPG's cost for no measurable difference.
+    k_m = gains[0]
+    k_s = gains[1]
+    s_tonic = gains[2]
+    k_d = gains[3]
+    tau_sq = 0.0
+    for j in range(joint_qadr.shape[0]):
+        seg = joint_segment[j]
+        mn_l = u[seg, 0, 3]
+        mn_r = u[seg, 1, 3]
+        q = qpos[joint_qadr[j]]
+        dq = qvel[joint_dadr[j]]
+        tau = k_m * (mn_l - mn_r) + k_s * (mn_l + mn_r + s_tonic) * q + k_d * dq  # eq. (1)
+        torque[j] = tau
+        ctrl[j] = -tau
+        tau_sq += tau * tau
+    vx = qvel[0]
+    vy = qvel[1]
+    along = vx * target_cos + vy * target_sin
+    across = -vx * target_sin + vy * target_cos
+    acc[0] += along
+    acc[1] += across
+    acc[2] += abs(across)
+    acc[3] += tau_sq
+    acc[4] += 1.0
+
+
+@dataclass
+class IntervalResult:
+    """What happened during one control interval (means over its physics steps)."""
+
+    head_velocity_along_mps: float
+    """Mean head-link velocity along the target direction (eq. (9)'s x-dot_1)."""
+    head_velocity_across_mps: float
+    """Mean signed head-link velocity perpendicular to the target direction (left positive)."""
+    head_speed_across_abs_mps: float
+    """Mean of |head-link velocity perpendicular to the target| (eq. (9)'s |y-dot_1|)."""
+    torque_sq_sum: float
+    """Mean over the interval of sum_i tau_i^2 (N^2 m^2)."""
+
+
+class NumericalFault(RuntimeError):
+    """The physics or the CPG produced a non-finite or diverging state."""
+
+
+class CoupledSystem:
+    """Robot + CPG, advanced one control interval at a time.
+
+    Only one thread may use an instance (MuJoCo's data is not thread-safe).
+    """
+
+    def __init__(self, cfg: CoupledConfig | None = None) -> None:
+        self.cfg = cfg or CoupledConfig()
+        c = self.cfg
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(c.model))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        n_joints = c.model.n_links - 1
+        self.n_joints = n_joints
+        self.floor_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        joint_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"joint_{i}") for i in range(n_joints)]
+        self.joint_qadr = np.array([m.jnt_qposadr[j] for j in joint_ids], dtype=np.int64)
+        self.joint_dadr = np.array([m.jnt_dofadr[j] for j in joint_ids], dtype=np.int64)
+        # Joint i (1-based in the paper) is driven by segment 10 i (1-based): 0-based 10 i - 1.
+        seg_per_joint = c.cpg.n_segments // c.model.n_links
+        self.joint_segment = np.array(
+            [seg_per_joint * (i + 1) - 1 for i in range(n_joints)], dtype=np.int64
+        )
+        self.link_bodies = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"link_{i}") for i in range(c.model.n_links)]
+        )
+        self.link_geoms = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"link_{i}") for i in range(c.model.n_links)]
+        )
+        self.wheel_bodies = np.array(
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{i}_{side}")
+                for i in range(c.model.n_links)
+                for side in ("left", "right")
+            ]
+        )
+        self.root_yaw_qadr = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_yaw")]
+        self._cpg_params = cpg_mod.kernel_params(c.cpg, c.model.timestep_s / c.cpg_substeps)
+        self._gains = np.array(
+            [c.muscle.k_m, c.muscle.k_s, c.muscle.tonic_stiffness, c.muscle.k_d], dtype=float
+        )
+        self._u = np.zeros((c.cpg.n_segments, 2, cpg_mod.N_TYPES))
+        self._csum = np.zeros((c.cpg.n_segments + 1, 2, 3))
+        self.torque = np.zeros(n_joints)
+        self._acc = np.zeros(5)
+        # Views into MjData: their memory is fixed for the life of self.data.
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._ctrl = self.data.ctrl
+        self.cpg_state = cpg_mod.new_state(c.cpg)
+        self._warm_state = self._warm_up_cpg()
+        self.set_target_heading(0.0)
+        self.reset()
+
+    # ----------------------------------------------------------------- setup
+    def _warm_up_cpg(self) -> np.ndarray:
+        """Run the CPG alone so its chain has locked into a travelling wave; return that state."""
+        c = self.cfg
+        state = cpg_mod.new_state(c.cpg)
+        p = self._cpg_params
+        n = int(round(c.cpg.warmup_s / (c.model.timestep_s / c.cpg_substeps)))
+        d = c.cpg.warmup_drive
+        for _ in range(n):
+            cpg_mod.step(
+                state, self._u, self._csum, d, d, p.decay_d, p.decay_a, p.inv_count,
+                p.extra_drive, p.reach,
+            )
+        return state
+
+    def reset(self, heading_rad: float = 0.0, target_heading_rad: float | None = None) -> None:
+        """Put the snake at the origin, straight and at rest, its head pointing along ``heading_rad``
+        (counter-clockwise from +x), with the CPG in its warmed-up rhythm (paper Sec. 4.1)."""
+        mujoco.mj_resetData(self.model, self.data)
+        self._qpos[self.root_yaw_qadr] = heading_rad
+        self.cpg_state[...] = self._warm_state
+        if target_heading_rad is not None:
+            self.set_target_heading(target_heading_rad)
+        self.time_s = 0.0
+        self.torque[:] = 0.0
+        self._ctrl[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_target_heading(self, target_heading_rad: float) -> None:
+        """Direction (rad, counter-clockwise from +x) that velocities are resolved against."""
+        self.target_heading_rad = float(target_heading_rad)
+        self._target_cos = float(np.cos(target_heading_rad))
+        self._target_sin = float(np.sin(target_heading_rad))
+
+    # --------------------------------------------------------------- friction
+    @property
+    def friction(self) -> float:
+        """Coulomb friction coefficient between wheels and floor."""
+        return float(self.model.geom_friction[self.floor_geom, 0])
+
+    def set_friction(self, mu: float) -> None:
+        """Set the wheel-floor friction; takes effect at the next physics step."""
+        mu = float(mu)
+        if not (mu > 0 and np.isfinite(mu)):
+            raise ValueError(f"friction: must be a positive finite number, got {mu!r}")
+        self.model.geom_friction[self.floor_geom, 0] = mu
+
+    # ---------------------------------------------------------------- stepping
+    def advance(self, u_ln: float, u_rn: float) -> IntervalResult:
+        """Hold the tonic drives (u_LN, u_RN) for one control interval and step everything.
+
+        Raises :class:`NumericalFault` if the state becomes non-finite.
+        """
+        acc = self._acc
+        acc[:] = 0.0
+        p = self._cpg_params
+        m, d = self.model, self.data
+        step = mujoco.mj_step
+        kernel = _coupled_step
+        args_state = self.cpg_state
+        for _ in range(self.cfg.steps_per_control):
+            kernel(
+                args_state, self._u, self._csum, u_ln, u_rn, p.decay_d, p.decay_a, p.inv_count,
+                p.extra_drive, p.reach, self.cfg.cpg_substeps, self._qpos, self._qvel,
+                self.joint_qadr, self.joint_dadr, self.joint_segment, self._gains, self._ctrl,
+                self.torque, acc, self._target_cos, self._target_sin,
+            )
+            step(m, d)
+        self.time_s += self.cfg.control_interval_s
+        n = acc[ACC_STEPS]
+        result = IntervalResult(acc[0] / n, acc[1] / n, acc[2] / n, acc[3] / n)
+        if not (np.isfinite(acc[:4]).all() and np.isfinite(self._qpos[:3]).all()):
+            raise NumericalFault(f"non-finite state at t = {self.time_s:.3f} s")
+        return result
+
+    # ------------------------------------------------------------ observations
+    def link_positions(self) -> np.ndarray:
+        """World (x, y) of each link's centre, shape (n_links, 2), head first (m)."""
+        return self.data.geom_xpos[self.link_geoms, :2].copy()
+
+    def link_angles(self) -> np.ndarray:
+        """Absolute yaw phi of each link (rad, counter-clockwise from +x), head first."""
+        q = self._qpos
+        return q[self.root_yaw_qadr] + np.concatenate(([0.0], np.cumsum(q[self.joint_qadr])))
+
+    def joint_angles(self) -> np.ndarray:
+        """q_i = phi_{i+1} - phi_i for each joint (rad)."""
+        return self._qpos[self.joint_qadr].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        """dq_i/dt for each joint (rad/s)."""
+        return self._qvel[self.joint_dadr].copy()
+
+    def head_velocity(self) -> np.ndarray:
+        """World (x, y) velocity of the head link (m/s)."""
+        return self._qvel[:2].copy()
+
+    def motoneurons(self) -> np.ndarray:
+        """MN outputs of all segments, shape (n_segments, 2): column 0 left, column 1 right."""
+        cpg_mod.outputs(self.cpg_state, self._u)
+        return self._u[:, :, cpg_mod.MN].copy()
+
+    def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """World positions (n, 3) and quaternions w, x, y, z (n, 4) of every link then every wheel."""
+        ids = np.concatenate((self.link_bodies, self.wheel_bodies))
+        return self.data.xpos[ids].copy(), self.data.xquat[ids].copy()

@@ -1,0 +1,169 @@
+"""The wheeled snake robot as a MuJoCo model, built in code from a dataclass of dimensions.
+
+Geometry (paper Sec. 2.1, Fig. 1; the figure's inset with the link properties was lost, so the values
+below are our choice, see README "What the paper leaves open"):
+
+* ``n_links`` rigid links in a row along the body axis, link 0 is the head. In the straight pose the
+  head points along the body's local +x and the tail extends toward -x.
+* Link ``i`` and link ``i + 1`` are connected by a hinge about the vertical axis (``joint_i``) placed
+  at the rear end of link ``i``; each hinge has a torque motor (``motor_i``).
+* Every link carries two passive wheels (``wheel_i_left`` at +y, ``wheel_i_right`` at -y) on hinges
+  about the link's lateral axis, so a link rolls freely along its axis and must slide to move sideways:
+  the anisotropic friction that makes serpentine crawling possible (Hirose).
+* The head is attached to the world by a planar root: slide joints along world x, y and z and a yaw
+  hinge about z. Roll and pitch are removed (the narrow wheel track makes a free root rock, and at low
+  friction chaotic); the z slide keeps the wheels resting on the floor under gravity.
+* Wheels are short capsules along the axle (see ``wheel_width_m``). Only the wheels collide with
+  the floor. The floor has a higher contact ``priority`` than the wheels,
+  so its friction coefficient alone sets the contact friction (MuJoCo combines equal-priority geoms
+  with max()), and writing ``model.geom_friction[floor, 0]`` takes effect at the next step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SnakeModelConfig:
+    """Dimensions and numerics of the snake model. Units are SI (m, kg, s, rad)."""
+
+    n_links: int = 10
+    """Number of rigid links (paper: 10). Joints are ``n_links - 1``."""
+    link_length_m: float = 0.1
+    """Length of one link along the body axis; also the distance between neighbouring joints."""
+    link_radius_m: float = 0.015
+    """Radius of the capsule drawn for a link (visual and inertia only; links do not collide)."""
+    link_mass_kg: float = 0.2
+    """Mass of one link, excluding its wheels."""
+    wheel_radius_m: float = 0.025
+    """Wheel radius."""
+    wheel_width_m: float = 0.006
+    """Wheels are capsules with their axis along the axle: ``wheel_width_m`` is the length of the
+    capsule's cylindrical part. MuJoCo's plane-capsule collider aligns the contact frame with the
+    capsule axis, so the friction pyramid's edges point along the axle and the rolling direction
+    whatever the snake's heading. Sphere wheels get a world-aligned contact frame: with the pyramidal
+    cone a snake heading diagonally turned ~40 deg toward an axis (measured), and the isotropic
+    elliptic cone costs 4x more at friction 1."""
+    wheel_mass_kg: float = 0.01
+    """Mass of one wheel."""
+    wheel_track_half_m: float = 0.028
+    """Lateral distance of each wheel centre from the link's axis."""
+    wheel_armature: float = 1e-5
+    """Rotor inertia added to each wheel hinge (kg m^2); keeps the wheel spin well conditioned."""
+    joint_range_rad: float = 1.5707963267948966
+    """Symmetric limit of each yaw joint (+-90 deg)."""
+    joint_damping: float = 0.0
+    """Passive damping of the yaw joints (N m s/rad). Damping is eq. (1)'s K_d term instead."""
+    joint_armature: float = 1e-4
+    """Rotor inertia added to each yaw joint (kg m^2)."""
+    timestep_s: float = 0.004
+    """Physics timestep. Validated against a 0.25 ms reference (tests/test_timestep.py, README)."""
+    friction: float = 1.0
+    """Initial Coulomb friction coefficient between wheels and floor."""
+    friction_cone: str = "pyramidal"
+    """MuJoCo friction cone ("pyramidal" or "elliptic"); see ``wheel_width_m`` for why pyramidal with
+    axle-aligned capsule wheels is both isotropic and cheap."""
+
+    def __post_init__(self) -> None:
+        if self.friction_cone not in ("elliptic", "pyramidal"):
+            raise ValueError(f"friction_cone: must be 'elliptic' or 'pyramidal', got {self.friction_cone!r}")
+        if self.n_links < 2:
+            raise ValueError(f"n_links: must be at least 2, got {self.n_links}")
+        for name in (
+            "link_length_m",
+            "link_radius_m",
+            "link_mass_kg",
+            "wheel_radius_m",
+            "wheel_mass_kg",
+            "wheel_track_half_m",
+            "wheel_width_m",
+            "timestep_s",
+            "friction",
+        ):
+            value = getattr(self, name)
+            if not (value > 0 and value < float("inf")):
+                raise ValueError(f"{name}: must be a positive finite number, got {value!r}")
+
+
+def build_mjcf(cfg: SnakeModelConfig) -> str:
+    """Return the MJCF XML of the snake described by ``cfg``.
+
+    Bodies are named ``link_0`` (head) … ``link_{n-1}``, joints ``joint_0`` … ``joint_{n-2}`` (joint
+    ``i`` connects link ``i`` to link ``i + 1``), motors ``motor_i``, wheel bodies
+    ``wheel_{i}_left`` / ``wheel_{i}_right`` and the floor geom ``floor``.
+    """
+    length = cfg.link_length_m
+    half = length / 2
+    z0 = cfg.wheel_radius_m  # link axis height when the wheels rest on the floor
+    joint_range_deg = cfg.joint_range_rad * 180.0 / 3.141592653589793
+
+    def wheels(i: int, indent: str) -> str:
+        out = []
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            out.append(
+                f'{indent}<body name="wheel_{i}_{side}" pos="{-half:.6g} {sign * cfg.wheel_track_half_m:.6g} 0">\n'
+                f'{indent}  <joint name="wheel_{i}_{side}" type="hinge" axis="0 1 0" '
+                f'armature="{cfg.wheel_armature:.6g}"/>\n'
+                f'{indent}  <geom name="wheel_{i}_{side}" class="wheel"/>\n'
+                f"{indent}</body>\n"
+            )
+        return "".join(out)
+
+    # Nested chain: link i+1 hangs off the rear end of link i.
+    body_xml = ""
+    closing = ""
+    for i in range(cfg.n_links):
+        indent = "    " + "  " * i
+        if i == 0:
+            body_xml += f'{indent}<body name="link_0" pos="0 0 {z0:.6g}">\n'
+            body_xml += (
+                f'{indent}  <joint name="root_x" type="slide" axis="1 0 0"/>\n'
+                f'{indent}  <joint name="root_y" type="slide" axis="0 1 0"/>\n'
+                f'{indent}  <joint name="root_z" type="slide" axis="0 0 1"/>\n'
+                f'{indent}  <joint name="root_yaw" type="hinge" axis="0 0 1"/>\n'
+            )
+        else:
+            body_xml += f'{indent}<body name="link_{i}" pos="{-length:.6g} 0 0">\n'
+            body_xml += (
+                f'{indent}  <joint name="joint_{i - 1}" class="yaw" pos="0 0 0"/>\n'
+            )
+        body_xml += (
+            f'{indent}  <geom name="link_{i}" class="link" fromto="0 0 0 {-length:.6g} 0 0"/>\n'
+        )
+        body_xml += wheels(i, indent + "  ")
+        closing = f"{indent}</body>\n" + closing
+    body_xml += closing
+
+    actuators = "".join(
+        f'    <motor name="motor_{i}" joint="joint_{i}" gear="1"/>\n' for i in range(cfg.n_links - 1)
+    )
+    extent = max(1.0, cfg.n_links * length)
+    return f"""<mujoco model="wheeled_snake">
+  <compiler angle="degree" autolimits="true"/>
+  <option timestep="{cfg.timestep_s:.6g}" integrator="implicitfast" cone="{cfg.friction_cone}"
+          gravity="0 0 -9.81"/>
+  <statistic extent="{extent:.6g}" center="0 0 0"/>
+  <default>
+    <geom contype="0" conaffinity="0" rgba="0.8 0.5 0.2 1"/>
+    <default class="link">
+      <geom type="capsule" size="{cfg.link_radius_m:.6g}" mass="{cfg.link_mass_kg:.6g}"/>
+    </default>
+    <default class="wheel">
+      <geom type="capsule" size="{cfg.wheel_radius_m:.6g}" mass="{cfg.wheel_mass_kg:.6g}"
+            fromto="0 {-cfg.wheel_width_m / 2:.6g} 0 0 {cfg.wheel_width_m / 2:.6g} 0"
+            contype="1" conaffinity="0" condim="3" rgba="0.2 0.2 0.2 1"/>
+    </default>
+    <default class="yaw">
+      <joint type="hinge" axis="0 0 1" range="{-joint_range_deg:.6g} {joint_range_deg:.6g}"
+             damping="{cfg.joint_damping:.6g}" armature="{cfg.joint_armature:.6g}"/>
+    </default>
+  </default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="1" priority="1"
+          friction="{cfg.friction:.6g} 0.005 0.0001"/>
+{body_xml}  </worldbody>
+  <actuator>
+{actuators}  </actuator>
+</mujoco>
+"""

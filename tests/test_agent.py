@@ -1,0 +1,118 @@
+"""The actor-critic: bounded drive, policy gradient, critic TD(lambda)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from learning.agent import ActorCritic, CriticConfig, GaussianGridBasis, LearnerConfig, bound_drive
+
+
+def test_bound_drive_properties():
+    rng = np.random.default_rng(1)
+    lo, hi = 0.35, 0.65
+    for l, r in rng.uniform(-1.0, 2.0, size=(2000, 2)):
+        bl, br = bound_drive(l, r, lo, hi)
+        assert lo - 1e-12 <= bl <= hi + 1e-12 and lo - 1e-12 <= br <= hi + 1e-12
+        # The steering direction is never lost: the bounded difference has the sign of the input's.
+        if abs(l - r) > 1e-9:
+            assert np.sign(bl - br) == np.sign(l - r)
+        # The difference is kept up to the band's width.
+        assert abs(bl - br) == pytest.approx(min(abs(l - r), hi - lo))
+        # Inside the band nothing changes.
+        if lo <= l <= hi and lo <= r <= hi:
+            assert (bl, br) == pytest.approx((l, r))
+
+
+def log_density(agent: ActorCritic, features, u, weights):
+    """ln pi(u | s) of eq. (10) around the bounded mean, for actor weights ``weights``."""
+    saved = agent.weights.copy()
+    agent.weights[:] = weights
+    mean_l, mean_r = agent.mean_drive(features[0])
+    bl, br = mean_l, mean_r  # inside the band the bound is the identity
+    agent.weights[:] = saved
+    s = agent.cfg.sigma
+    return -((u[0] - bl) ** 2 + (u[1] - br) ** 2) / (2 * s * s)
+
+
+@pytest.mark.parametrize("weights", [(0.0, 0.0, 0.0), (0.002, -0.003, 0.05), (0.004, -0.004, -0.08)])
+def test_actor_eligibility_is_the_log_likelihood_gradient(weights):
+    """Eq. (6): inside the drive band the trace increment equals d ln pi / dw (finite differences)."""
+    cfg = LearnerConfig(gamma=0.0, lam=0.0, critic_lr=0.0, actor_lr=0.0, actor_bias_lr=0.0)
+    agent = ActorCritic(cfg, np.random.default_rng(0))
+    agent.weights[:] = weights
+    features = np.array([math.radians(12.0), 1.0, 10.0, 10.0])
+    agent.act(features)
+    mean = np.array(agent.mean_drive(features[0]))
+    assert np.all((mean > cfg.drive_min) & (mean < cfg.drive_max))
+    u = agent._noise + mean
+    agent.learn(0.0, features)
+    eps = 1e-7
+    numeric = []
+    for k in range(3):
+        w = np.array(weights, dtype=float)
+        w_plus = w.copy()
+        w_plus[k] += eps
+        numeric.append((log_density(agent, features, u, w_plus) - log_density(agent, features, u, w)) / eps)
+    assert np.allclose(agent.actor_trace, numeric, rtol=1e-4, atol=1e-3)
+
+
+def test_saturated_policy_still_learns():
+    """With the mean far outside the band the noise still reaches the CPG, and the eligibility is
+    not zero (a straight-through gradient): a wrong-sign policy can be unlearned."""
+    agent = ActorCritic(LearnerConfig(), np.random.default_rng(0))
+    agent.weights[:] = (0.05, -0.05, 0.0)
+    s = np.array([math.radians(170.0), 1.0, 10.0, 10.0])
+    u_l, u_r = agent.act(s)
+    assert u_l - u_r == pytest.approx(0.3 + agent._noise[0] - agent._noise[1])
+    agent.learn(0.0, s)
+    assert np.all(agent.actor_trace[:2] != 0)
+
+
+def test_basis_is_normalised_and_has_a_bias():
+    basis = GaussianGridBasis(CriticConfig())
+    phi = basis(np.array([0.1, 1.2, 12.0, 14.0]))
+    assert phi.shape == (12 * 5 * 5 * 5 + 1,)
+    assert phi[:-1].sum() == pytest.approx(1.0)
+    assert phi[-1] == 1.0
+    # s2..s4 far outside their ranges are clipped, not extrapolated.
+    assert np.allclose(basis(np.array([0.3, 99.0, 999.0, 999.0])),
+                       basis(np.array([0.3, 3.0, 30.0, 30.0])))
+    # s1 is an angle: just left and just right of 180 deg are neighbours.
+    a = basis(np.array([math.pi - 0.01, 1.0, 10.0, 10.0]))
+    b = basis(np.array([-math.pi + 0.01, 1.0, 10.0, 10.0]))
+    assert np.allclose(a, b, atol=1e-3)
+
+
+def test_critic_learns_the_discounted_value_of_a_constant_reward():
+    cfg = LearnerConfig(actor_lr=0.0, actor_bias_lr=0.0)
+    agent = ActorCritic(cfg, np.random.default_rng(0))
+    s = np.array([0.0, 1.0, 10.0, 10.0])
+    for _ in range(3000):
+        agent.act(s)
+        agent.learn(0.2, s)
+    agent.act(s)
+    assert agent.value == pytest.approx(0.2 / (1 - cfg.gamma), rel=0.02)
+
+
+def test_frozen_learner_changes_nothing():
+    agent = ActorCritic(LearnerConfig(learning=False), np.random.default_rng(0))
+    s = np.array([0.5, 1.0, 10.0, 10.0])
+    for _ in range(100):
+        agent.act(s)
+        agent.learn(1.0, s)
+    assert not agent.weights.any() and not agent.critic_weights.any()
+
+
+def test_actor_follows_the_td_error():
+    """A reward equal to the applied left drive teaches the policy to push the left drive to the top
+    of the band (through w1 and/or w3) while the right drive stays below it."""
+    cfg = LearnerConfig(actor_lr=1e-4, actor_bias_lr=1e-4, critic_lr=0.05)
+    agent = ActorCritic(cfg, np.random.default_rng(3))
+    s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
+    for _ in range(5000):
+        u_l, _ = agent.act(s)
+        agent.learn(u_l, s)  # reward = applied left drive
+    left, right = bound_drive(*agent.mean_drive(s[0]), cfg.drive_min, cfg.drive_max)
+    assert left == pytest.approx(cfg.drive_max, abs=0.01)
+    assert left - right > 0.1

@@ -1,0 +1,129 @@
+"""The CPG-coupled snake: it crawls, steers the documented way, and its physics behaves."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from learning.features import body_heading
+from sim.coupled import CoupledConfig, CoupledSystem
+from sim.model import SnakeModelConfig
+
+
+def crawl(system: CoupledSystem, u_ln: float, u_rn: float, seconds: float):
+    """Run with constant drives; return (headings rad, centroids (n, 2)) after each interval."""
+    headings, centroids = [], []
+    for _ in range(int(round(seconds / system.cfg.control_interval_s))):
+        system.advance(u_ln, u_rn)
+        links = system.link_positions()
+        headings.append(body_heading(links))
+        centroids.append(links.mean(axis=0))
+    return np.unwrap(headings), np.array(centroids)
+
+
+@pytest.fixture(scope="module")
+def system():
+    return CoupledSystem()
+
+
+def test_model_has_the_paper_structure(system):
+    m = system.model
+    assert system.n_joints == 9 and m.nu == 9
+    assert len(system.link_bodies) == 10 and len(system.wheel_bodies) == 20
+    # Every wheel hinge is passive: the only actuators are the 9 yaw motors.
+    assert set(m.actuator_trnid[:, 0]) == {
+        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"joint_{i}") for i in range(9)
+    }
+
+
+def test_reset_is_straight_at_rest_with_a_running_cpg(system):
+    system.reset(heading_rad=0.3)
+    assert np.allclose(system.joint_angles(), 0.0)
+    assert np.allclose(system.data.qvel, 0.0)
+    assert np.allclose(system.link_angles(), 0.3)
+    mn = system.motoneurons()
+    # Warmed up: the CPG is mid-rhythm, so some motoneurons are active, not all silent.
+    assert mn.max() > 0.1
+
+
+@pytest.mark.parametrize("mu, min_speed", [(1.0, 0.15), (0.1, 0.15)])
+def test_symmetric_drive_crawls_forward(system, mu, min_speed):
+    system.reset()
+    system.set_friction(mu)
+    headings, centroids = crawl(system, 0.5, 0.5, 20.0)
+    speed = (centroids[-1, 0] - centroids[50, 0]) / 15.0
+    # Measured 0.36 m/s at mu 1.0 and 0.70 m/s at mu 0.1 (README); the bound leaves wide margin.
+    assert speed > min_speed
+    # Roughly straight: the body does not wander off by more than 20 deg.
+    assert abs(headings[-1]) < math.radians(20)
+    # Wheels on the floor: most of the 40 wheel contacts (2 per capsule wheel) are present.
+    assert system.data.ncon >= 20
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.1])
+def test_more_left_drive_turns_left(system, mu):
+    turns = {}
+    for name, (u_l, u_r) in {"left": (0.6, 0.4), "right": (0.4, 0.6)}.items():
+        system.reset()
+        system.set_friction(mu)
+        headings, _ = crawl(system, u_l, u_r, 20.0)
+        turns[name] = headings[-1] - headings[50]  # over the last 15 s
+    # Counter-clockwise (positive) for more left drive, clockwise for more right drive; measured
+    # about +-5 deg/s at mu 1 and +-6.5 deg/s at mu 0.1, so 15 s give > 20 deg either way.
+    assert turns["left"] > math.radians(20)
+    assert turns["right"] < -math.radians(20)
+
+
+def test_physics_does_not_depend_on_world_heading():
+    """A rotated start gives the same motion, rotated (no axis-aligned friction artefact)."""
+    results = []
+    for heading_deg in (0.0, 45.0):
+        s = CoupledSystem()
+        s.reset(heading_rad=math.radians(heading_deg))
+        headings, centroids = crawl(s, 0.6, 0.4, 10.0)
+        rot = math.radians(-heading_deg)
+        c, si = math.cos(rot), math.sin(rot)
+        local = centroids @ np.array([[c, si], [-si, c]])
+        results.append((headings[-1] - math.radians(heading_deg), local[-1]))
+    (h0, p0), (h45, p45) = results
+    assert abs(h0 - h45) < math.radians(1.0)
+    assert np.linalg.norm(p0 - p45) < 0.02
+
+
+def test_friction_change_takes_effect_at_next_step(system):
+    system.reset()
+    system.advance(0.5, 0.5)
+    system.set_friction(0.1)
+    mujoco.mj_step(system.model, system.data)
+    d = system.data
+    assert d.ncon > 0
+    assert np.allclose(d.contact.friction[: d.ncon, 0], 0.1)
+    system.set_friction(1.0)
+    mujoco.mj_step(system.model, system.data)
+    assert np.allclose(d.contact.friction[: d.ncon, 0], 1.0)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
+def test_bad_friction_is_rejected(system, bad):
+    with pytest.raises(ValueError):
+        system.set_friction(bad)
+
+
+def test_timestep_matches_a_fine_reference():
+    """The default 4 ms physics step against a 0.25 ms reference (CPG at 2 ms vs 0.25 ms).
+
+    Measured (README): speed within 6 %, turn rate within 16 % at both frictions. Chaotic details
+    differ, so the comparison is of rates over 10 s, not of end points.
+    """
+    def rates(timestep, substeps):
+        s = CoupledSystem(CoupledConfig(model=SnakeModelConfig(timestep_s=timestep),
+                                        cpg_substeps=substeps))
+        headings, centroids = crawl(s, 0.6, 0.4, 12.0)
+        path = np.linalg.norm(np.diff(centroids[20:], axis=0), axis=1).sum() / 10.0
+        return path, (headings[-1] - headings[20]) / 10.0
+
+    speed_ref, turn_ref = rates(0.00025, 1)
+    speed, turn = rates(0.004, 2)
+    assert speed == pytest.approx(speed_ref, rel=0.10)
+    assert turn == pytest.approx(turn_ref, rel=0.25)

@@ -1,0 +1,132 @@
+"""The experiment runner: run folders, logs, determinism, schedules, and that learning steers."""
+
+import csv
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from learning.config import ExperimentConfig, from_dict
+from learning.experiment import METRIC_COLUMNS, Trainer, run_experiment
+from learning.plots import read_metrics
+
+
+def short(duration_s: float = 12.0, **kw) -> ExperimentConfig:
+    return from_dict(ExperimentConfig, {"duration_s": duration_s,
+                                        "friction_schedule": [[0, 1.0], [6.0, 0.1]], **kw})
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    runs = tmp_path_factory.mktemp("runs")
+    trainer, summary = run_experiment(short(), runs_dir=runs, plots=True)
+    return trainer, summary
+
+
+def test_run_folder_has_every_file(short_run):
+    trainer, _ = short_run
+    names = {p.name for p in trainer.run_dir.iterdir()}
+    assert {"config.json", "metrics.csv", "events.jsonl", "summary.json", "weights.png",
+            "trajectory.png"} <= names
+    doc = json.loads((trainer.run_dir / "config.json").read_text())
+    assert doc["seed"] == 0 and doc["config"]["duration_s"] == 12.0
+    assert {"mujoco", "numpy", "numba", "python"} <= set(doc["versions"])
+
+
+def test_metrics_rows_cover_the_run(short_run):
+    trainer, _ = short_run
+    with open(trainer.run_dir / "metrics.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == METRIC_COLUMNS
+    m = read_metrics(trainer.run_dir)
+    assert len(m["t_s"]) == 120  # one row per 0.1 s control step
+    assert np.allclose(np.diff(m["t_s"]), 0.1)
+    assert m["t_s"][-1] == pytest.approx(12.0)
+    assert np.all(np.isfinite(np.column_stack(list(m.values()))))
+    # The scheduled friction change shows in the rows from 6 s on.
+    assert set(m["friction"][m["t_s"] <= 6.0]) == {1.0}
+    assert set(m["friction"][m["t_s"] > 6.05]) == {0.1}
+    # Drives stay inside the CPG's oscillating range.
+    assert m["u_ln"].min() >= 0.2 and m["u_ln"].max() <= 0.9
+
+
+def test_events_and_summary(short_run):
+    trainer, summary = short_run
+    events = [json.loads(line) for line in (trainer.run_dir / "events.jsonl").read_text().splitlines()]
+    kinds = [e["event"] for e in events]
+    assert kinds[0] == "run_started" and kinds[-1] == "run_ended"
+    change = next(e for e in events if e["event"] == "friction_changed")
+    assert change["t_s"] == pytest.approx(6.0) and change["friction"] == 0.1
+    on_disk = json.loads((trainer.run_dir / "summary.json").read_text())
+    assert on_disk["run_id"] == trainer.run_id == summary["run_id"]
+    assert on_disk["sim_time_s"] == pytest.approx(12.0)
+    assert on_disk["real_time_factor"] > 0
+    phases = on_disk["phases"]
+    assert [p["friction"] for p in phases] == [1.0, 0.1]
+    assert phases[0]["start_s"] == 0.0 and phases[1]["start_s"] == pytest.approx(6.0)
+    for p in phases:
+        assert len(p["final_weights"]) == 3
+        for key in ("heading_error_deg_last200", "forward_speed_mps_last200", "mean_reward_last200"):
+            assert math.isfinite(p[key])
+
+
+def test_same_seed_same_metrics(tmp_path):
+    cfg = short(8.0, seed=5)
+    a, _ = run_experiment(cfg, runs_dir=tmp_path / "a", plots=False)
+    b, _ = run_experiment(cfg, runs_dir=tmp_path / "b", plots=False)
+    c, _ = run_experiment(replace(cfg, seed=6), runs_dir=tmp_path / "c", plots=False)
+    text_a = (a.run_dir / "metrics.csv").read_text()
+    assert text_a == (b.run_dir / "metrics.csv").read_text()
+    assert text_a != (c.run_dir / "metrics.csv").read_text()
+
+
+def test_user_friction_request_applies_at_next_step(tmp_path):
+    trainer = Trainer(short(5.0), runs_dir=tmp_path)
+    for _ in range(10):
+        trainer.step()
+    applies_at = trainer.request_friction(0.3, source="test")
+    assert applies_at == pytest.approx(1.0)
+    rec = trainer.step()
+    assert rec.friction == 0.3 and trainer.system.friction == 0.3
+    with pytest.raises(ValueError):
+        trainer.request_friction(float("nan"))
+    trainer.close()
+    events = [json.loads(x) for x in (trainer.run_dir / "events.jsonl").read_text().splitlines()]
+    user = [e for e in events if e["event"] == "friction_changed" and e["source"] == "test"]
+    assert len(user) == 1 and user[0]["t_s"] == pytest.approx(1.0) and user[0]["previous"] == 1.0
+
+
+def test_target_schedule_changes_the_error(tmp_path):
+    cfg = from_dict(ExperimentConfig, {"duration_s": 2.0, "friction_schedule": [[0, 1.0]],
+                                       "target_schedule": [[1.0, 30.0]]})
+    trainer, summary = run_experiment(cfg, runs_dir=tmp_path, plots=False)
+    m = read_metrics(trainer.run_dir)
+    after = m["t_s"] > 1.05
+    assert np.allclose(m["target_deg"][after], 30.0)
+    # Body heading near 0, target 30 deg: s1 near -30 deg after the change.
+    assert np.degrees(m["s1_rad"][after]).mean() == pytest.approx(-30.0, abs=5.0)
+    assert [p["target_heading_deg"] for p in summary["phases"]] == [0.0, 30.0]
+
+
+def test_learning_steers_toward_the_target():
+    """Started 45 deg off at friction 0.1, the learner brings the heading within 10 deg in 200 s;
+    with learning disabled the snake stays far off (it keeps its heading).
+
+    Seed 0 (deterministic); the robustness over seeds is the `snakecpg sweep` command's job.
+    """
+    base = from_dict(ExperimentConfig, {"duration_s": 200.0, "friction_schedule": [[0, 0.1]],
+                                        "initial_heading_deg": 45.0, "seed": 0})
+    errors = {}
+    for learning in (True, False):
+        cfg = replace(base, learner=replace(base.learner, learning=learning))
+        trainer = Trainer(cfg)
+        last = []
+        while not trainer.finished:
+            rec = trainer.step()
+            if rec.t_s > 150.0:
+                last.append(abs(rec.features[0]))
+        errors[learning] = math.degrees(np.mean(last))
+    assert errors[True] < 10.0
+    assert errors[False] > 30.0
