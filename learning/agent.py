@@ -111,6 +111,11 @@ class LearnerConfig:
     s1_scale: float = 180.0 / math.pi
     """Units of s1 in the policy mean, eqs. (11)-(12): degrees by default (the paper's weight sizes,
     about 0.015, fit a per-degree s1)."""
+    s1_clip: float = 15.0
+    """Saturation of s1 in the policy, in the policy's units (deg). Beyond about 15 deg the drive
+    difference saturates anyway; a large one-signed s1 would make w1, w2 act as bias weights that
+    soak up the torque-saving gradient meant for w3, and their random split then steered the wrong
+    way in probes (45 deg starts)."""
     drive_offset: float = 0.5
     """The constant 0.5 of eqs. (11)-(12)."""
     drive_min: float = 0.35
@@ -136,6 +141,7 @@ class LearnerConfig:
             "actor_bias_lr": self.actor_bias_lr >= 0,
             "sigma": self.sigma > 0,
             "s1_scale": self.s1_scale > 0,
+            "s1_clip": self.s1_clip > 0,
             "drive_min": self.drive_min >= 0,
             "drive_max": self.drive_max > self.drive_min,
             "actor_warmup_s": self.actor_warmup_s >= 0,
@@ -153,18 +159,19 @@ DRIVE_CEILING = 0.9
 """Towards 1.0 the CPG's output turns tonic."""
 
 
-def bound_drive(mean_l: float, mean_r: float, lo: float, hi: float) -> tuple[float, float]:
+def bound_drive(mean_l: float, mean_r: float, lo: float, hi: float) -> tuple[float, float, bool]:
     """Project the policy's mean drives into the band [lo, hi], keeping their difference.
 
     The difference d = (l - r) / 2 is clipped to +-(hi - lo) / 2 first, then the common part
     m = (l + r) / 2 is shifted as little as needed for both drives to lie in the band. Unlike clipping
     each drive, this never cancels a steering command: a saturated policy still turns the snake.
+    Returns the bounded (l, r) and whether the common part had to be shifted.
     """
     m = 0.5 * (mean_l + mean_r)
     half = 0.5 * (hi - lo)
     d = min(max(0.5 * (mean_l - mean_r), -half), half)
-    m = min(max(m, lo + abs(d)), hi - abs(d))
-    return m + d, m - d
+    m_bounded = min(max(m, lo + abs(d)), hi - abs(d))
+    return m_bounded + d, m_bounded - d, m_bounded != m
 
 
 class ActorCritic:
@@ -183,13 +190,19 @@ class ActorCritic:
         self._phi = np.zeros(self.basis.size)
         self._value = 0.0
         self._policy_s1 = 0.0
+        self._common_bounded = False
         self._noise = np.zeros(2)
 
     # Policy -----------------------------------------------------------------
+    def policy_input(self, s1_rad: float) -> float:
+        """s1 as it enters eqs. (11)-(12): in the policy's units, saturated at +-s1_clip."""
+        c = self.cfg.s1_clip
+        return min(max(s1_rad * self.cfg.s1_scale, -c), c)
+
     def mean_drive(self, s1_rad: float) -> tuple[float, float]:
         """Eqs. (11)-(12): (u-bar_LN, u-bar_RN) for heading error s1 (rad)."""
         w1, w2, w3 = self.weights
-        x = s1_rad * self.cfg.s1_scale
+        x = self.policy_input(s1_rad)
         base = w3 + self.cfg.drive_offset
         return w1 * x + base, w2 * x + base
 
@@ -201,8 +214,10 @@ class ActorCritic:
         cfg = self.cfg
         self._phi = self.basis(features)
         self._value = float(self.critic_weights @ self._phi)
-        self._policy_s1 = features[0] * cfg.s1_scale
-        b_l, b_r = bound_drive(*self.mean_drive(features[0]), cfg.drive_min, cfg.drive_max)
+        self._policy_s1 = self.policy_input(features[0])
+        b_l, b_r, self._common_bounded = bound_drive(
+            *self.mean_drive(features[0]), cfg.drive_min, cfg.drive_max
+        )
         self._noise = self.rng.standard_normal(2) * cfg.sigma
         u_l = min(max(b_l + self._noise[0], DRIVE_FLOOR), DRIVE_CEILING)
         u_r = min(max(b_r + self._noise[1], DRIVE_FLOOR), DRIVE_CEILING)
@@ -217,11 +232,12 @@ class ActorCritic:
     def learn(self, reward: float, next_features: np.ndarray, actor_active: bool = True) -> float:
         """Apply eqs. (2)-(8) for the transition s(t) -> s(t+1) with reward r(t); return delta(t).
 
-        The noise u - mean is drawn around the *bounded* mean and always reaches the CPG, so it keeps
-        carrying information even when the policy's mean is saturated; the eligibility eq. (6) treats
-        the bound as the identity (a straight-through gradient). Inside the band this is the exact
-        gradient of ln pi. The exact gradient through a saturated bound is zero, which left a
-        wrong-sign policy stuck for good in probes (snake parked pointing backwards).
+        The noise u - mean is drawn around the *bounded* mean and always reaches the CPG. Inside the
+        band the eligibility eq. (6) is the exact gradient of ln pi. When the bound is active:
+        the drive *difference* is passed straight through (its exact gradient is zero when
+        saturated, which left a wrong-sign policy stuck for good in probes: the snake parked
+        pointing backwards), while the *common* part gets its exact, zero gradient (else w3 would run
+        off without bound while the drive sits at the band's edge).
         """
         cfg = self.cfg
         next_value = float(self.critic_weights @ self.basis(next_features))
@@ -232,9 +248,12 @@ class ActorCritic:
         # Eq. (6) for the Gaussian eq. (10) with means eqs. (11)-(12): d ln pi / d u-bar is
         # (u - u-bar) / sigma^2, times d u-bar / dw = (s1, 0, 1) for the left drive, (0, s1, 1) for the
         # right. The bound on the mean is passed straight through (see learn()).
-        n_l, n_r = self._noise / (cfg.sigma * cfg.sigma)
+        g_l, g_r = self._noise / (cfg.sigma * cfg.sigma)
+        g_common = 0.0 if self._common_bounded else g_l + g_r
+        g_diff = g_l - g_r
+        g_l, g_r = 0.5 * (g_common + g_diff), 0.5 * (g_common - g_diff)
         x = self._policy_s1
-        grad = np.array([n_l * x, n_r * x, n_l + n_r])
+        grad = np.array([g_l * x, g_r * x, g_l + g_r])
         self.actor_trace *= decay  # eq. (7)
         self.actor_trace += grad
         if cfg.learning:

@@ -37,9 +37,26 @@ from learning.config import MAX_FRICTION, ExperimentConfig, to_dict
 from sim.coupled import CoupledSystem, NumericalFault
 
 METRIC_COLUMNS = (
-    "t_s", "friction", "target_deg", "head_x_m", "head_y_m", "centroid_x_m", "centroid_y_m",
-    "heading_rad", "s1_rad", "s2_rad", "s3", "s4", "u_ln", "u_rn", "reward", "td_error", "value",
-    "w1", "w2", "w3",
+    "t_s",
+    "friction",
+    "target_deg",
+    "head_x_m",
+    "head_y_m",
+    "centroid_x_m",
+    "centroid_y_m",
+    "heading_rad",
+    "s1_rad",
+    "s2_rad",
+    "s3",
+    "s4",
+    "u_ln",
+    "u_rn",
+    "reward",
+    "td_error",
+    "value",
+    "w1",
+    "w2",
+    "w3",
 )
 """Columns of metrics.csv. t_s is the sim time at the end of the control step; heading_rad the body's
 heading (counter-clockwise from +x); s1..s4 the features eqs. (13)-(16) at that time; u_ln, u_rn the
@@ -90,9 +107,26 @@ class StepRecord:
         s = self.features
         w = self.weights
         return (
-            self.t_s, self.friction, self.target_deg, self.head_xy[0], self.head_xy[1],
-            self.centroid_xy[0], self.centroid_xy[1], self.heading_rad, s[0], s[1], s[2], s[3],
-            self.u_ln, self.u_rn, self.reward, self.td_error, self.value, w[0], w[1], w[2],
+            self.t_s,
+            self.friction,
+            self.target_deg,
+            self.head_xy[0],
+            self.head_xy[1],
+            self.centroid_xy[0],
+            self.centroid_xy[1],
+            self.heading_rad,
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            self.u_ln,
+            self.u_rn,
+            self.reward,
+            self.td_error,
+            self.value,
+            w[0],
+            w[1],
+            w[2],
         )
 
 
@@ -170,9 +204,7 @@ class Trainer:
         )
         self._schedule_pos = 0
         self._window_len = int(round(STATS_WINDOW_S / self.dt_s))
-        self.phases: list[_Phase] = [
-            _Phase(0.0, self.system.friction, self.target_deg, self._window_len)
-        ]
+        self.phases: list[_Phase] = [_Phase(0.0, self.system.friction, self.target_deg, self._window_len)]
         self._features = self._observe()
         self.last: StepRecord | None = None
         self.wall_start = time.perf_counter()
@@ -201,9 +233,13 @@ class Trainer:
         self._metrics.flush()
         self._last_flush = time.perf_counter()
         self._events = open(self.run_dir / "events.jsonl", "w")
-        self.log_event("run_started", seed=self.cfg.seed, friction=self.system.friction,
-                       target_heading_deg=self.target_deg,
-                       initial_heading_deg=self.cfg.initial_heading)
+        self.log_event(
+            "run_started",
+            seed=self.cfg.seed,
+            friction=self.system.friction,
+            target_heading_deg=self.target_deg,
+            initial_heading_deg=self.cfg.initial_heading,
+        )
 
     def log_event(self, kind: str, **fields: Any) -> None:
         """Append an event (with the current sim time) to events.jsonl and flush it."""
@@ -231,9 +267,7 @@ class Trainer:
         return self.sim_time_s
 
     def _start_phase(self) -> None:
-        self.phases.append(
-            _Phase(self.sim_time_s, self.system.friction, self.target_deg, self._window_len)
-        )
+        self.phases.append(_Phase(self.sim_time_s, self.system.friction, self.target_deg, self._window_len))
 
     def _apply_events(self) -> None:
         changed = False
@@ -249,8 +283,7 @@ class Trainer:
                 old_t = self.target_deg
                 self.target_deg = float(value)
                 self.system.set_target_heading(math.radians(value))
-                self.log_event("target_changed", target_heading_deg=value, previous=old_t,
-                               source="schedule")
+                self.log_event("target_changed", target_heading_deg=value, previous=old_t, source="schedule")
             changed = True
         for mu, source in self._pending_friction:
             old = self.system.friction
@@ -268,12 +301,14 @@ class Trainer:
         s = self.system
         links = s.link_positions()
         s3, s4 = feat.motoneuron_sums(s.motoneurons())
-        return np.array([
-            feat.heading_error(links, s.target_heading_rad),
-            feat.curvature(s.joint_angles()),
-            s3,
-            s4,
-        ])
+        return np.array(
+            [
+                feat.heading_error(links, s.target_heading_rad),
+                feat.curvature(s.joint_angles()),
+                s3,
+                s4,
+            ]
+        )
 
     def step(self) -> StepRecord:
         """Advance one control interval: act, simulate, reward eq. (9), learn eqs. (2)-(8), log."""
@@ -285,18 +320,19 @@ class Trainer:
             u_l, u_r = agent.act(self._features)
             result = self.system.advance(u_l, u_r)
             r = feat.reward(
-                result.head_velocity_along_mps, result.head_speed_across_abs_mps,
-                result.torque_sq_sum, self.cfg.learner.torque_cost,
+                result.head_velocity_along_mps,
+                result.head_speed_across_abs_mps,
+                result.torque_sq_sum,
+                self.cfg.learner.torque_cost,
             )
             next_features = self._observe()
             value = agent.value
             actor_active = self.sim_time_s >= self.cfg.learner.actor_warmup_s
             delta = agent.learn(r, next_features, actor_active=actor_active)
-            if not (math.isfinite(delta) and np.isfinite(agent.weights).all()
-                    and np.isfinite(next_features).all()):
-                raise NumericalFault(
-                    f"non-finite learner state at t = {self.sim_time_s + self.dt_s:.3f} s"
-                )
+            if not (
+                math.isfinite(delta) and np.isfinite(agent.weights).all() and np.isfinite(next_features).all()
+            ):
+                raise NumericalFault(f"non-finite learner state at t = {self.sim_time_s + self.dt_s:.3f} s")
         except NumericalFault as exc:
             self.fail(str(exc))
             raise

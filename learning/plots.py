@@ -74,8 +74,13 @@ def write_plots(run_dir: Path) -> list[Path]:
     starts = np.concatenate(([0], boundaries))
     ends = np.concatenate((boundaries, [len(t)]))
     for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
-        ax.plot(m["head_x_m"][a:b], m["head_y_m"][a:b], lw=0.8, color=f"C{i % 10}",
-                label=f"friction {mu[a]:g}, t = {t[a]:.0f}-{t[b - 1]:.0f} s")
+        ax.plot(
+            m["head_x_m"][a:b],
+            m["head_y_m"][a:b],
+            lw=0.8,
+            color=f"C{i % 10}",
+            label=f"friction {mu[a]:g}, t = {t[a]:.0f}-{t[b - 1]:.0f} s",
+        )
     ax.plot(m["head_x_m"][0], m["head_y_m"][0], "ko", label="start")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")

@@ -55,8 +55,13 @@ def steering_config(
     """
     if condition.second_friction is None:
         return replace(
-            base, seed=seed, duration_s=duration_s, friction_schedule=((0.0, condition.first_friction),),
-            target_heading_deg=0.0, initial_heading_deg=offset_deg, target_schedule=(),
+            base,
+            seed=seed,
+            duration_s=duration_s,
+            friction_schedule=((0.0, condition.first_friction),),
+            target_heading_deg=0.0,
+            initial_heading_deg=offset_deg,
+            target_schedule=(),
         )
     return replace(
         base,

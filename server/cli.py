@@ -57,23 +57,36 @@ def _finite_float(text: str) -> float:
 
 def _add_config_args(p: argparse.ArgumentParser, duration_default: str) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="TOML file with config overrides")
-    p.add_argument("--duration", type=_finite_float, metavar="S",
-                   help=f"simulated seconds (default {duration_default})")
+    p.add_argument(
+        "--duration", type=_finite_float, metavar="S", help=f"simulated seconds (default {duration_default})"
+    )
     p.add_argument("--seed", type=int, metavar="N", help="random seed (default 0)")
-    p.add_argument("--friction-schedule", metavar='"0:1.0,1000:0.1"',
-                   help="time:friction pairs (default the paper's 0:1.0,1000:0.1)")
-    p.add_argument("--target-heading-deg", type=_finite_float, metavar="D",
-                   help="target direction, degrees from +x (default 0)")
-    p.add_argument("--initial-heading-deg", type=_finite_float, metavar="D",
-                   help="initial heading, degrees from +x (default: the target)")
+    p.add_argument(
+        "--friction-schedule",
+        metavar='"0:1.0,1000:0.1"',
+        help="time:friction pairs (default the paper's 0:1.0,1000:0.1)",
+    )
+    p.add_argument(
+        "--target-heading-deg",
+        type=_finite_float,
+        metavar="D",
+        help="target direction, degrees from +x (default 0)",
+    )
+    p.add_argument(
+        "--initial-heading-deg",
+        type=_finite_float,
+        metavar="D",
+        help="initial heading, degrees from +x (default: the target)",
+    )
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     from learning.experiment import run_experiment
 
     cfg = build_config(args)
-    trainer, summary = run_experiment(cfg, runs_dir=args.runs_dir, plots=not args.no_plots,
-                                      progress=not args.quiet)
+    trainer, summary = run_experiment(
+        cfg, runs_dir=args.runs_dir, plots=not args.no_plots, progress=not args.quiet
+    )
     for p in summary["phases"]:
         err = p["heading_error_deg_last200"]
         speed = p["forward_speed_mps_last200"]
@@ -100,8 +113,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from learning.sweep import format_reproduction, reproduction, save_results
 
     cfg = build_config(args)
-    results = reproduction(cfg, seeds=list(range(args.seeds)), jobs=args.jobs,
-                           runs_dir=args.runs_dir)
+    results = reproduction(cfg, seeds=list(range(args.seeds)), jobs=args.jobs, runs_dir=args.runs_dir)
     print(format_reproduction(results))
     if args.out:
         save_results(results, args.out)
@@ -115,12 +127,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     conditions = args.conditions.split(",")
     unknown = [c for c in conditions if c not in STEERING_CONDITIONS]
     if unknown:
-        raise ConfigError(
-            f"--conditions: unknown {unknown}; choose from {', '.join(STEERING_CONDITIONS)}"
-        )
+        raise ConfigError(f"--conditions: unknown {unknown}; choose from {', '.join(STEERING_CONDITIONS)}")
     results = steering_sweep(
-        cfg, conditions, seeds=list(range(args.seeds)), offset_deg=args.offset_deg,
-        duration_s=args.run_duration, switch_s=args.switch_s, jobs=args.jobs,
+        cfg,
+        conditions,
+        seeds=list(range(args.seeds)),
+        offset_deg=args.offset_deg,
+        duration_s=args.run_duration,
+        switch_s=args.switch_s,
+        jobs=args.jobs,
         runs_dir=args.runs_dir,
     )
     print(format_steering(results, args.offset_deg))
@@ -170,10 +185,15 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--conditions", default="mu1.0,mu0.1,switch1.0to0.1,switch0.1to1.0")
     p.add_argument("--seeds", type=int, default=5, help="number of seeds (0..N-1); x2 sides")
     p.add_argument("--offset-deg", type=_finite_float, default=45.0)
-    p.add_argument("--run-duration", type=_finite_float, default=1000.0,
-                   help="seconds judged (after the switch, for switch conditions)")
-    p.add_argument("--switch-s", type=_finite_float, default=500.0,
-                   help="time of the friction switch + re-target")
+    p.add_argument(
+        "--run-duration",
+        type=_finite_float,
+        default=1000.0,
+        help="seconds judged (after the switch, for switch conditions)",
+    )
+    p.add_argument(
+        "--switch-s", type=_finite_float, default=500.0, help="time of the friction switch + re-target"
+    )
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--runs-dir", default=None, metavar="DIR")
     p.add_argument("--out", metavar="FILE.json")
@@ -206,4 +226,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-

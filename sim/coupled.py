@@ -119,9 +119,7 @@ def _coupled_step(
     link's world velocity: its root slides) and sum_i tau_i^2, the terms of reward eq. (9).
     """
     for _ in range(substeps):
-        cpg_mod.step(
-            state, u, csum, drive_left, drive_right, decay_d, decay_a, inv_count, extra_drive, reach
-        )
+        cpg_mod.step(state, u, csum, drive_left, drive_right, decay_d, decay_a, inv_count, extra_drive, reach)
     # u now holds the outputs at the start of the last CPG step (one CPG step, <= 2 ms, old):
     # recomputing them would double the CPG's cost for no measurable difference.
     k_m = gains[0]
@@ -188,9 +186,7 @@ class CoupledSystem:
         self.joint_dadr = np.array([m.jnt_dofadr[j] for j in joint_ids], dtype=np.int64)
         # Joint i (1-based in the paper) is driven by segment 10 i (1-based): 0-based 10 i - 1.
         seg_per_joint = c.cpg.n_segments // c.model.n_links
-        self.joint_segment = np.array(
-            [seg_per_joint * (i + 1) - 1 for i in range(n_joints)], dtype=np.int64
-        )
+        self.joint_segment = np.array([seg_per_joint * (i + 1) - 1 for i in range(n_joints)], dtype=np.int64)
         self.link_bodies = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"link_{i}") for i in range(c.model.n_links)]
         )
@@ -232,8 +228,16 @@ class CoupledSystem:
         d = c.cpg.warmup_drive
         for _ in range(n):
             cpg_mod.step(
-                state, self._u, self._csum, d, d, p.decay_d, p.decay_a, p.inv_count,
-                p.extra_drive, p.reach,
+                state,
+                self._u,
+                self._csum,
+                d,
+                d,
+                p.decay_d,
+                p.decay_a,
+                p.inv_count,
+                p.extra_drive,
+                p.reach,
             )
         return state
 
@@ -284,10 +288,28 @@ class CoupledSystem:
         args_state = self.cpg_state
         for _ in range(self.cfg.steps_per_control):
             kernel(
-                args_state, self._u, self._csum, u_ln, u_rn, p.decay_d, p.decay_a, p.inv_count,
-                p.extra_drive, p.reach, self.cfg.cpg_substeps, self._qpos, self._qvel,
-                self.joint_qadr, self.joint_dadr, self.joint_segment, self._gains, self._ctrl,
-                self.torque, acc, self._target_cos, self._target_sin,
+                args_state,
+                self._u,
+                self._csum,
+                u_ln,
+                u_rn,
+                p.decay_d,
+                p.decay_a,
+                p.inv_count,
+                p.extra_drive,
+                p.reach,
+                self.cfg.cpg_substeps,
+                self._qpos,
+                self._qvel,
+                self.joint_qadr,
+                self.joint_dadr,
+                self.joint_segment,
+                self._gains,
+                self._ctrl,
+                self.torque,
+                acc,
+                self._target_cos,
+                self._target_sin,
             )
             step(m, d)
         self.time_s += self.cfg.control_interval_s

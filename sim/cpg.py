@@ -219,8 +219,16 @@ class CPG:
         p = self.params
         for _ in range(n_steps):
             step(
-                self.state, self._u, self._csum, drive_left, drive_right,
-                p.decay_d, p.decay_a, p.inv_count, p.extra_drive, p.reach,
+                self.state,
+                self._u,
+                self._csum,
+                drive_left,
+                drive_right,
+                p.decay_d,
+                p.decay_a,
+                p.inv_count,
+                p.extra_drive,
+                p.reach,
             )
 
     def motoneurons(self) -> np.ndarray:

@@ -101,8 +101,9 @@ def build_mjcf(cfg: SnakeModelConfig) -> str:
     def wheels(i: int, indent: str) -> str:
         out = []
         for side, sign in (("left", 1.0), ("right", -1.0)):
+            y = sign * cfg.wheel_track_half_m
             out.append(
-                f'{indent}<body name="wheel_{i}_{side}" pos="{-half:.6g} {sign * cfg.wheel_track_half_m:.6g} 0">\n'
+                f'{indent}<body name="wheel_{i}_{side}" pos="{-half:.6g} {y:.6g} 0">\n'
                 f'{indent}  <joint name="wheel_{i}_{side}" type="hinge" axis="0 1 0" '
                 f'armature="{cfg.wheel_armature:.6g}"/>\n'
                 f'{indent}  <geom name="wheel_{i}_{side}" class="wheel"/>\n'
@@ -125,12 +126,8 @@ def build_mjcf(cfg: SnakeModelConfig) -> str:
             )
         else:
             body_xml += f'{indent}<body name="link_{i}" pos="{-length:.6g} 0 0">\n'
-            body_xml += (
-                f'{indent}  <joint name="joint_{i - 1}" class="yaw" pos="0 0 0"/>\n'
-            )
-        body_xml += (
-            f'{indent}  <geom name="link_{i}" class="link" fromto="0 0 0 {-length:.6g} 0 0"/>\n'
-        )
+            body_xml += f'{indent}  <joint name="joint_{i - 1}" class="yaw" pos="0 0 0"/>\n'
+        body_xml += f'{indent}  <geom name="link_{i}" class="link" fromto="0 0 0 {-length:.6g} 0 0"/>\n'
         body_xml += wheels(i, indent + "  ")
         closing = f"{indent}</body>\n" + closing
     body_xml += closing

@@ -11,17 +11,17 @@ from learning.agent import ActorCritic, CriticConfig, GaussianGridBasis, Learner
 def test_bound_drive_properties():
     rng = np.random.default_rng(1)
     lo, hi = 0.35, 0.65
-    for l, r in rng.uniform(-1.0, 2.0, size=(2000, 2)):
-        bl, br = bound_drive(l, r, lo, hi)
+    for left, r in rng.uniform(-1.0, 2.0, size=(2000, 2)):
+        bl, br, shifted = bound_drive(left, r, lo, hi)
         assert lo - 1e-12 <= bl <= hi + 1e-12 and lo - 1e-12 <= br <= hi + 1e-12
         # The steering direction is never lost: the bounded difference has the sign of the input's.
-        if abs(l - r) > 1e-9:
-            assert np.sign(bl - br) == np.sign(l - r)
+        if abs(left - r) > 1e-9:
+            assert np.sign(bl - br) == np.sign(left - r)
         # The difference is kept up to the band's width.
-        assert abs(bl - br) == pytest.approx(min(abs(l - r), hi - lo))
+        assert abs(bl - br) == pytest.approx(min(abs(left - r), hi - lo))
         # Inside the band nothing changes.
-        if lo <= l <= hi and lo <= r <= hi:
-            assert (bl, br) == pytest.approx((l, r))
+        if lo <= left <= hi and lo <= r <= hi:
+            assert (bl, br) == pytest.approx((left, r)) and not shifted
 
 
 def log_density(agent: ActorCritic, features, u, weights):
@@ -41,7 +41,7 @@ def test_actor_eligibility_is_the_log_likelihood_gradient(weights):
     cfg = LearnerConfig(gamma=0.0, lam=0.0, critic_lr=0.0, actor_lr=0.0, actor_bias_lr=0.0)
     agent = ActorCritic(cfg, np.random.default_rng(0))
     agent.weights[:] = weights
-    features = np.array([math.radians(12.0), 1.0, 10.0, 10.0])
+    features = np.array([math.radians(12.0), 1.0, 10.0, 10.0])  # inside the s1 saturation
     agent.act(features)
     mean = np.array(agent.mean_drive(features[0]))
     assert np.all((mean > cfg.drive_min) & (mean < cfg.drive_max))
@@ -76,8 +76,7 @@ def test_basis_is_normalised_and_has_a_bias():
     assert phi[:-1].sum() == pytest.approx(1.0)
     assert phi[-1] == 1.0
     # s2..s4 far outside their ranges are clipped, not extrapolated.
-    assert np.allclose(basis(np.array([0.3, 99.0, 999.0, 999.0])),
-                       basis(np.array([0.3, 3.0, 30.0, 30.0])))
+    assert np.allclose(basis(np.array([0.3, 99.0, 999.0, 999.0])), basis(np.array([0.3, 3.0, 30.0, 30.0])))
     # s1 is an angle: just left and just right of 180 deg are neighbours.
     a = basis(np.array([math.pi - 0.01, 1.0, 10.0, 10.0]))
     b = basis(np.array([-math.pi + 0.01, 1.0, 10.0, 10.0]))
@@ -113,6 +112,6 @@ def test_actor_follows_the_td_error():
     for _ in range(5000):
         u_l, _ = agent.act(s)
         agent.learn(u_l, s)  # reward = applied left drive
-    left, right = bound_drive(*agent.mean_drive(s[0]), cfg.drive_min, cfg.drive_max)
+    left, right, _ = bound_drive(*agent.mean_drive(s[0]), cfg.drive_min, cfg.drive_max)
     assert left == pytest.approx(cfg.drive_max, abs=0.01)
     assert left - right > 0.1

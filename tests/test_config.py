@@ -14,8 +14,9 @@ def test_defaults_are_the_papers_experiment():
 
 
 def test_partial_nested_dict_overrides_only_what_it_names():
-    cfg = from_dict(ExperimentConfig, {"seed": 3, "learner": {"sigma": 0.08},
-                                       "system": {"muscle": {"k_m": 0.4}}})
+    cfg = from_dict(
+        ExperimentConfig, {"seed": 3, "learner": {"sigma": 0.08}, "system": {"muscle": {"k_m": 0.4}}}
+    )
     assert cfg.seed == 3 and cfg.learner.sigma == 0.08 and cfg.system.muscle.k_m == 0.4
     assert cfg.learner.gamma == 0.98 and cfg.system.muscle.k_s == 0.3
 
@@ -66,7 +67,7 @@ def test_schedule_string():
 
 def test_toml_file(tmp_path):
     path = tmp_path / "c.toml"
-    path.write_text('seed = 4\nfriction_schedule = [[0, 0.5]]\n[learner]\nsigma = 0.07\n')
+    path.write_text("seed = 4\nfriction_schedule = [[0, 0.5]]\n[learner]\nsigma = 0.07\n")
     cfg = from_dict(ExperimentConfig, load_toml(path))
     assert cfg.seed == 4 and cfg.friction_schedule == ((0.0, 0.5),) and cfg.learner.sigma == 0.07
     bad = tmp_path / "bad.toml"

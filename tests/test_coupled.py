@@ -116,9 +116,9 @@ def test_timestep_matches_a_fine_reference():
     Measured (README): speed within 6 %, turn rate within 16 % at both frictions. Chaotic details
     differ, so the comparison is of rates over 10 s, not of end points.
     """
+
     def rates(timestep, substeps):
-        s = CoupledSystem(CoupledConfig(model=SnakeModelConfig(timestep_s=timestep),
-                                        cpg_substeps=substeps))
+        s = CoupledSystem(CoupledConfig(model=SnakeModelConfig(timestep_s=timestep), cpg_substeps=substeps))
         headings, centroids = crawl(s, 0.6, 0.4, 12.0)
         path = np.linalg.norm(np.diff(centroids[20:], axis=0), axis=1).sum() / 10.0
         return path, (headings[-1] - headings[20]) / 10.0

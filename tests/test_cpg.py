@@ -74,8 +74,14 @@ def test_frequency_rises_with_drive():
 
 def test_time_scale_divides_frequency():
     base = record(SINGLE, 0.5, 0.5, warm_s=2.0, rec_s=3.0)[:, 0, 0]
-    slow = record(CPGConfig(n_segments=1, head_extra_segments=0, time_scale=2.0), 0.5, 0.5,
-                  warm_s=4.0, rec_s=6.0, dt=2 * DT)[:, 0, 0]
+    slow = record(
+        CPGConfig(n_segments=1, head_extra_segments=0, time_scale=2.0),
+        0.5,
+        0.5,
+        warm_s=4.0,
+        rec_s=6.0,
+        dt=2 * DT,
+    )[:, 0, 0]
     assert frequency_hz(slow, 2 * DT) == pytest.approx(frequency_hz(base) / 2, rel=0.01)
 
 

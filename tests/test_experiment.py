@@ -14,8 +14,9 @@ from learning.plots import read_metrics
 
 
 def short(duration_s: float = 12.0, **kw) -> ExperimentConfig:
-    return from_dict(ExperimentConfig, {"duration_s": duration_s,
-                                        "friction_schedule": [[0, 1.0], [6.0, 0.1]], **kw})
+    return from_dict(
+        ExperimentConfig, {"duration_s": duration_s, "friction_schedule": [[0, 1.0], [6.0, 0.1]], **kw}
+    )
 
 
 @pytest.fixture(scope="module")
@@ -28,8 +29,14 @@ def short_run(tmp_path_factory):
 def test_run_folder_has_every_file(short_run):
     trainer, _ = short_run
     names = {p.name for p in trainer.run_dir.iterdir()}
-    assert {"config.json", "metrics.csv", "events.jsonl", "summary.json", "weights.png",
-            "trajectory.png"} <= names
+    assert {
+        "config.json",
+        "metrics.csv",
+        "events.jsonl",
+        "summary.json",
+        "weights.png",
+        "trajectory.png",
+    } <= names
     doc = json.loads((trainer.run_dir / "config.json").read_text())
     assert doc["seed"] == 0 and doc["config"]["duration_s"] == 12.0
     assert {"mujoco", "numpy", "numba", "python"} <= set(doc["versions"])
@@ -99,8 +106,10 @@ def test_user_friction_request_applies_at_next_step(tmp_path):
 
 
 def test_target_schedule_changes_the_error(tmp_path):
-    cfg = from_dict(ExperimentConfig, {"duration_s": 2.0, "friction_schedule": [[0, 1.0]],
-                                       "target_schedule": [[1.0, 30.0]]})
+    cfg = from_dict(
+        ExperimentConfig,
+        {"duration_s": 2.0, "friction_schedule": [[0, 1.0]], "target_schedule": [[1.0, 30.0]]},
+    )
     trainer, summary = run_experiment(cfg, runs_dir=tmp_path, plots=False)
     m = read_metrics(trainer.run_dir)
     after = m["t_s"] > 1.05
@@ -116,8 +125,10 @@ def test_learning_steers_toward_the_target():
 
     Seed 0 (deterministic); the robustness over seeds is the `snakecpg sweep` command's job.
     """
-    base = from_dict(ExperimentConfig, {"duration_s": 200.0, "friction_schedule": [[0, 0.1]],
-                                        "initial_heading_deg": 45.0, "seed": 0})
+    base = from_dict(
+        ExperimentConfig,
+        {"duration_s": 200.0, "friction_schedule": [[0, 0.1]], "initial_heading_deg": 45.0, "seed": 0},
+    )
     errors = {}
     for learning in (True, False):
         cfg = replace(base, learner=replace(base.learner, learning=learning))

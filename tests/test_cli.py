@@ -1,0 +1,96 @@
+"""The real `snakecpg` command, run as a subprocess with tiny budgets."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SNAKECPG = [sys.executable, "-m", "server.cli"]
+
+
+def run(*args, cwd=None, timeout=300):
+    return subprocess.run([*SNAKECPG, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+def test_train_writes_a_run_folder_and_prints_it(tmp_path):
+    out = run(
+        "train",
+        "--duration",
+        "3",
+        "--seed",
+        "2",
+        "--friction-schedule",
+        "0:1.0,1.5:0.1",
+        "--runs-dir",
+        str(tmp_path),
+        "--no-plots",
+        "--quiet",
+    )
+    assert out.returncode == 0, out.stderr
+    run_dir = Path(out.stdout.strip().splitlines()[-1])
+    assert run_dir.parent == tmp_path and run_dir.is_dir()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["seed"] == 2 and summary["sim_time_s"] == pytest.approx(3.0)
+    assert [p["friction"] for p in summary["phases"]] == [1.0, 0.1]
+    assert not (run_dir / "weights.png").exists()
+
+
+def test_train_with_toml_config_and_headings(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("duration_s = 1.0\n[learner]\nsigma = 0.06\n")
+    out = run(
+        "train",
+        "--config",
+        str(cfg),
+        "--target-heading-deg",
+        "30",
+        "--initial-heading-deg",
+        "10",
+        "--runs-dir",
+        str(tmp_path / "runs"),
+        "--quiet",
+    )
+    assert out.returncode == 0, out.stderr
+    run_dir = Path(out.stdout.strip().splitlines()[-1])
+    doc = json.loads((run_dir / "config.json").read_text())["config"]
+    assert doc["learner"]["sigma"] == 0.06 and doc["target_heading_deg"] == 30.0
+    assert doc["initial_heading_deg"] == 10.0
+    assert (run_dir / "weights.png").exists() and (run_dir / "trajectory.png").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--friction-schedule", "0:-1"], "friction_schedule[0]"),
+        (["--friction-schedule", "0:1.0,oops"], "friction_schedule[1]"),
+        (["--duration", "-3"], "duration_s"),
+        (["--seed", "-1"], "seed"),
+    ],
+)
+def test_bad_input_fails_before_simulating(tmp_path, args, message):
+    out = run("train", *args, "--runs-dir", str(tmp_path), "--quiet", timeout=60)
+    assert out.returncode == 2
+    assert message in out.stderr
+    assert not any(tmp_path.iterdir())  # nothing was started
+
+
+def test_unknown_toml_key_is_named(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[learner]\nalpha = 3\n")
+    out = run("train", "--config", str(cfg), "--runs-dir", str(tmp_path / "r"), "--quiet", timeout=60)
+    assert out.returncode == 2 and "learner.alpha" in out.stderr
+
+
+def test_non_finite_argument_is_rejected(tmp_path):
+    out = run("train", "--duration", "nan", "--runs-dir", str(tmp_path), timeout=60)
+    assert out.returncode == 2 and "finite" in out.stderr
+
+
+def test_bench_json_has_the_documented_keys():
+    out = run("bench", "--json", "--sim-seconds", "0.5", "--repeats", "1")
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    for key in ("physics_rtf", "cpg_rtf", "training_rtf", "training_over_physics"):
+        assert result[key] > 0
