@@ -140,6 +140,12 @@ class _Phase:
         self.window: collections.deque = collections.deque(maxlen=maxlen)
         self.end_s = start_s
         self.final_weights = [0.0, 0.0, 0.0]
+        self._frozen: dict[str, Any] | None = None
+
+    def freeze(self) -> None:
+        """The phase has ended: keep its summary, drop the window (memory stays flat)."""
+        self._frozen = self.summary()
+        self.window = collections.deque(maxlen=1)
 
     def add(self, t_s: float, abs_err: float, along_m: float, reward: float, weights) -> None:
         self.window.append((t_s, abs_err, along_m, reward))
@@ -147,6 +153,8 @@ class _Phase:
         self.final_weights = [float(w) for w in weights]
 
     def summary(self) -> dict[str, Any]:
+        if self._frozen is not None:
+            return self._frozen
         rows = np.array(self.window) if self.window else np.zeros((0, 4))
         out: dict[str, Any] = {
             "start_s": round(self.start_s, 6),
@@ -267,6 +275,7 @@ class Trainer:
         return self.sim_time_s
 
     def _start_phase(self) -> None:
+        self.phases[-1].freeze()
         self.phases.append(_Phase(self.sim_time_s, self.system.friction, self.target_deg, self._window_len))
 
     def _apply_events(self) -> None:

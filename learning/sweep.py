@@ -196,3 +196,66 @@ def format_reproduction(results: list[dict[str, Any]]) -> str:
 def save_results(results: list[dict[str, Any]], path: str | Path) -> None:
     """Write the raw results (with each run's summary) as JSON."""
     Path(path).write_text(json.dumps(results, indent=2) + "\n")
+
+
+def gait_table(
+    base: ExperimentConfig,
+    frictions: tuple[float, ...] = (1.0, 0.1),
+    differences: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.4),
+    mean_drive: float = 0.5,
+    seconds: float = 25.0,
+    settle_s: float = 5.0,
+) -> list[dict[str, float]]:
+    """Open-loop gait: constant drives (mean +- difference / 2), no learning.
+
+    Reports the centroid's path speed, the body's turn rate after ``settle_s`` and the mean
+    sum tau^2 (reward eq. (9)'s energy term). This is the measurement behind the drive band.
+    """
+    import numpy as np
+
+    from learning import features as feat
+    from sim.coupled import CoupledSystem
+
+    rows = []
+    for mu in frictions:
+        for diff in differences:
+            system = CoupledSystem(base.system)
+            system.set_friction(mu)
+            u_l, u_r = mean_drive + diff / 2, mean_drive - diff / 2
+            n = int(round(seconds / base.system.control_interval_s))
+            n0 = int(round(settle_s / base.system.control_interval_s))
+            headings, centroids, torques = [], [], []
+            for _ in range(n):
+                res = system.advance(u_l, u_r)
+                links = system.link_positions()
+                headings.append(feat.body_heading(links))
+                centroids.append(links.mean(axis=0))
+                torques.append(res.torque_sq_sum)
+            h = np.unwrap(headings)[n0:]
+            c = np.array(centroids)[n0:]
+            span = seconds - settle_s
+            rows.append(
+                {
+                    "friction": mu,
+                    "u_ln": u_l,
+                    "u_rn": u_r,
+                    "speed_mps": float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum() / span),
+                    "turn_rate_dps": float(math.degrees(h[-1] - h[0]) / span),
+                    "torque_sq_sum": float(np.mean(torques[n0:])),
+                }
+            )
+    return rows
+
+
+def format_gait(rows: list[dict[str, float]]) -> str:
+    """Table of :func:`gait_table`."""
+    lines = [
+        "Open-loop gait (constant drives, no learning); turn rate > 0 is counter-clockwise (left)",
+        f"{'mu':>5} {'u_LN':>6} {'u_RN':>6} {'speed (m/s)':>12} {'turn (deg/s)':>13} {'sum tau^2':>10}",
+    ]
+    for r in rows:
+        lines.append(
+            f"{r['friction']:>5g} {r['u_ln']:>6.2f} {r['u_rn']:>6.2f} {r['speed_mps']:>12.3f} "
+            f"{r['turn_rate_dps']:>+13.2f} {r['torque_sq_sum']:>10.3f}"
+        )
+    return "\n".join(lines)

@@ -144,6 +144,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_gait(args: argparse.Namespace) -> int:
+    from learning.sweep import format_gait, gait_table
+
+    cfg = build_config(args)
+    print(format_gait(gait_table(cfg, seconds=args.seconds)))
+    return 0
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from server.app import serve
 
@@ -198,6 +206,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs-dir", default=None, metavar="DIR")
     p.add_argument("--out", metavar="FILE.json")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("gait", help="open-loop gait table: speed and turn rate vs drive difference")
+    p.add_argument("--config", metavar="FILE.toml")
+    p.add_argument("--seconds", type=_finite_float, default=25.0)
+    p.set_defaults(func=cmd_gait)
 
     p = sub.add_parser("serve", help="the live dashboard (FastAPI + viser)")
     p.add_argument("--host", default="127.0.0.1")

@@ -111,19 +111,19 @@ def test_bad_friction_is_rejected(system, bad):
 
 
 def test_timestep_matches_a_fine_reference():
-    """The default 4 ms physics step against a 0.25 ms reference (CPG at 2 ms vs 0.25 ms).
+    """The default 4 ms physics step (CPG at 2 ms) against a 0.5 ms reference (CPG at 0.5 ms).
 
-    Measured (README): speed within 6 %, turn rate within 16 % at both frictions. Chaotic details
-    differ, so the comparison is of rates over 10 s, not of end points.
+    Measured (README, 0.25 ms reference over 25 s): speed within 6 %, turn rate within 16 % at both
+    frictions. Chaotic details differ, so the comparison is of rates over 20 s, not of end points.
     """
 
     def rates(timestep, substeps):
         s = CoupledSystem(CoupledConfig(model=SnakeModelConfig(timestep_s=timestep), cpg_substeps=substeps))
-        headings, centroids = crawl(s, 0.6, 0.4, 12.0)
-        path = np.linalg.norm(np.diff(centroids[20:], axis=0), axis=1).sum() / 10.0
-        return path, (headings[-1] - headings[20]) / 10.0
+        headings, centroids = crawl(s, 0.6, 0.4, 25.0)
+        path = np.linalg.norm(np.diff(centroids[50:], axis=0), axis=1).sum() / 20.0
+        return path, (headings[-1] - headings[50]) / 20.0
 
-    speed_ref, turn_ref = rates(0.00025, 1)
+    speed_ref, turn_ref = rates(0.0005, 1)
     speed, turn = rates(0.004, 2)
     assert speed == pytest.approx(speed_ref, rel=0.10)
     assert turn == pytest.approx(turn_ref, rel=0.25)
