@@ -79,6 +79,16 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def _peak_rss_mb() -> float | None:
+    """Peak resident memory of this process so far (MB), where the platform reports it."""
+    try:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+    except (ImportError, OSError):
+        return None
+
+
 def new_run_id(seed: int) -> str:
     """A sortable, unique run id: UTC time, seed, and 4 random hex digits (not from the run's RNG)."""
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
@@ -397,6 +407,7 @@ class Trainer:
             "sim_time_s": round(self.sim_time_s, 6),
             "wall_time_s": wall,
             "real_time_factor": self.sim_time_s / wall if wall > 0 else None,
+            "peak_rss_mb": _peak_rss_mb(),
             "phases": [p.summary() for p in self.phases if p.end_s > p.start_s],
         }
 

@@ -82,6 +82,15 @@ def write_plots(run_dir: Path) -> list[Path]:
             label=f"friction {mu[a]:g}, t = {t[a]:.0f}-{t[b - 1]:.0f} s",
         )
     ax.plot(m["head_x_m"][0], m["head_y_m"][0], "ko", label="start")
+    target = np.radians(m["target_deg"][0])
+    reach = float(np.hypot(m["head_x_m"] - m["head_x_m"][0], m["head_y_m"] - m["head_y_m"][0]).max())
+    ax.plot(
+        [m["head_x_m"][0], m["head_x_m"][0] + reach * np.cos(target)],
+        [m["head_y_m"][0], m["head_y_m"][0] + reach * np.sin(target)],
+        "k--",
+        lw=0.8,
+        label=f"target direction ({np.degrees(target):.0f} deg)",
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

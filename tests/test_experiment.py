@@ -141,3 +141,24 @@ def test_learning_steers_toward_the_target():
         errors[learning] = math.degrees(np.mean(last))
     assert errors[True] < 10.0
     assert errors[False] > 30.0
+
+
+def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path):
+    """Logs go to disk, not to lists: past the 200 s statistics window, 100 s more of training
+    leave the traced Python heap (almost) unchanged."""
+    import tracemalloc
+
+    trainer = Trainer(short(400.0), runs_dir=tmp_path, plots=False)
+    trainer.step()
+    tracemalloc.start()
+    try:
+        for _ in range(2100):  # 210 s: the phase's 200 s window is full
+            trainer.step()
+        full, _ = tracemalloc.get_traced_memory()
+        for _ in range(1000):
+            trainer.step()
+        later, _ = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+        trainer.close()
+    assert later - full < 32 * 1024, f"{later - full} bytes more after 100 s"
