@@ -17,7 +17,16 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/snakecpg train
 
-test: $(STAMP)
+# The browser tests drive Debian's chromium (never a downloaded browser build).
+CHROMIUM := /usr/bin/chromium
+$(CHROMIUM):
+	@if [ "$$(id -u)" = 0 ]; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	else \
+		echo "The browser tests need Debian's chromium: sudo apt-get install chromium"; exit 1; \
+	fi
+
+test: $(STAMP) $(CHROMIUM)
 	$(BIN)/ruff check sim learning server tests
 	$(BIN)/python -m pytest
 

@@ -113,10 +113,10 @@ class StepRecord:
     value: float
     weights: np.ndarray
 
-    def row(self) -> tuple[float, ...]:
+    def row(self) -> list[float]:
         s = self.features
         w = self.weights
-        return (
+        return [
             self.t_s,
             self.friction,
             self.target_deg,
@@ -137,7 +137,7 @@ class StepRecord:
             w[0],
             w[1],
             w[2],
-        )
+        ]
 
 
 class _Phase:

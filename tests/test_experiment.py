@@ -143,22 +143,26 @@ def test_learning_steers_toward_the_target():
     assert errors[False] > 30.0
 
 
-def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path):
-    """Logs go to disk, not to lists: past the 200 s statistics window, 100 s more of training
-    leave the traced Python heap (almost) unchanged."""
+def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path, monkeypatch):
+    """Logs go to disk, not to lists: once the statistics window (shortened here to 20 s) is full,
+    50 s more of training leave the traced Python heap (almost) unchanged. Keeping each step's
+    record (about 0.5 kB) would add some 250 kB."""
     import tracemalloc
 
-    trainer = Trainer(short(400.0), runs_dir=tmp_path, plots=False)
+    import learning.experiment as experiment
+
+    monkeypatch.setattr(experiment, "STATS_WINDOW_S", 20.0)
+    trainer = Trainer(short(100.0, friction_schedule=[[0, 1.0]]), runs_dir=tmp_path, plots=False)
     trainer.step()
     tracemalloc.start()
     try:
-        for _ in range(2100):  # 210 s: the phase's 200 s window is full
+        for _ in range(300):  # 30 s: the phase's 20 s window is full
             trainer.step()
         full, _ = tracemalloc.get_traced_memory()
-        for _ in range(1000):
+        for _ in range(500):
             trainer.step()
         later, _ = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
         trainer.close()
-    assert later - full < 32 * 1024, f"{later - full} bytes more after 100 s"
+    assert later - full < 32 * 1024, f"{later - full} bytes more after 50 s"
