@@ -1,6 +1,10 @@
 """``snakecpg bench``: the cost of one simulated second, measured in one process on one core.
 
-(a) bare ``mj_step`` of the same model at the same timestep with fixed controls (the floor);
+(a) bare ``mj_step`` of the same model at the same timestep with fixed controls (the issue's floor;
+    with fixed controls the snake lies still, and resting contacts are cheap for the solver);
+(a') bare ``mj_step`` replaying, open loop, the motor controls recorded from a crawling run: the
+    physics of the workload training really has (sliding and rolling contacts cost the solver about
+    twice as many iterations), so (c)/(a') is what everything we add costs;
 (b) the CPG alone (the same number of CPG steps as one simulated second of the coupled system);
 (c) the full training loop: CPG + muscle law + physics + features + learner + metrics.csv logging.
 
@@ -46,6 +50,43 @@ def _time_physics(cfg: ExperimentConfig, sim_s: float) -> float:
     return time.perf_counter() - t0
 
 
+def _record_crawl_controls(cfg: ExperimentConfig, sim_s: float) -> np.ndarray:
+    """Motor controls of every physics step of a crawl with symmetric drive 0.5 (closed loop)."""
+    system = CoupledSystem(cfg.system)
+    n_intervals = int(round(sim_s / cfg.system.control_interval_s))
+    per = cfg.system.steps_per_control
+    ctrls = np.empty((n_intervals * per, system.n_joints))
+    step = mujoco.mj_step
+    original = mujoco.mj_step
+    k = 0
+
+    def recording_step(m, d):  # record what the coupled step wrote, then step
+        nonlocal k
+        ctrls[k] = d.ctrl
+        k += 1
+        original(m, d)
+
+    mujoco.mj_step = recording_step
+    try:
+        for _ in range(n_intervals):
+            system.advance(0.5, 0.5)
+    finally:
+        mujoco.mj_step = step
+    return ctrls
+
+
+def _time_physics_replay(cfg: ExperimentConfig, ctrls: np.ndarray) -> float:
+    system = CoupledSystem(cfg.system)
+    m, d = system.model, system.data
+    ctrl = d.ctrl
+    step = mujoco.mj_step
+    t0 = time.perf_counter()
+    for row in ctrls:
+        ctrl[:] = row
+        step(m, d)
+    return time.perf_counter() - t0
+
+
 def _time_cpg(cfg: ExperimentConfig, sim_s: float) -> float:
     sc = cfg.system
     cpg = CPG(sc.cpg, dt_s=sc.model.timestep_s / sc.cpg_substeps)
@@ -70,7 +111,8 @@ def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats:
     """Measure (a), (b), (c); return real-time factors and ratios."""
     cfg = cfg or ExperimentConfig()
     cpu = _pin_to_one_core()
-    best = {"physics": np.inf, "cpg": np.inf, "training": np.inf}
+    best = {"physics": np.inf, "physics_crawl": np.inf, "cpg": np.inf, "training": np.inf}
+    ctrls = _record_crawl_controls(cfg, sim_s)
     with tempfile.TemporaryDirectory() as runs_dir:
         # Warm-up: compile (or load cached) numba kernels and touch every code path once.
         _time_physics(cfg, 0.2)
@@ -78,6 +120,7 @@ def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats:
         _time_training(cfg, 0.5, runs_dir)
         for _ in range(repeats):
             best["physics"] = min(best["physics"], _time_physics(cfg, sim_s))
+            best["physics_crawl"] = min(best["physics_crawl"], _time_physics_replay(cfg, ctrls))
             best["cpg"] = min(best["cpg"], _time_cpg(cfg, sim_s))
             best["training"] = min(best["training"], _time_training(cfg, sim_s, runs_dir))
     us_per_sim_s = {k: v / sim_s * 1e6 for k, v in best.items()}
@@ -86,12 +129,17 @@ def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats:
         "repeats": repeats,
         "pinned_cpu": cpu,
         "physics_rtf": sim_s / best["physics"],
+        "physics_crawl_rtf": sim_s / best["physics_crawl"],
         "cpg_rtf": sim_s / best["cpg"],
         "training_rtf": sim_s / best["training"],
         "training_over_physics": best["training"] / best["physics"],
+        "training_over_crawl_physics": best["training"] / best["physics_crawl"],
         "cpg_over_physics": best["cpg"] / best["physics"],
         "us_per_sim_second": us_per_sim_s,
     }
+
+
+CRAWL_LABEL = "(a') physics, crawl replayed"
 
 
 def format_bench(result: dict) -> str:
@@ -102,8 +150,10 @@ def format_bench(result: dict) -> str:
         f"{result['sim_seconds_per_measurement']:g} simulated s",
         f"{'part':<34}{'us per sim s':>14}{'real-time x':>13}",
         f"{'(a) physics: bare mj_step':<34}{us['physics']:>14,.0f}{result['physics_rtf']:>13.1f}",
+        f"{CRAWL_LABEL:<34}{us['physics_crawl']:>14,.0f}{result['physics_crawl_rtf']:>13.1f}",
         f"{'(b) CPG alone':<34}{us['cpg']:>14,.0f}{result['cpg_rtf']:>13.1f}",
         f"{'(c) full training loop + logging':<34}{us['training']:>14,.0f}{result['training_rtf']:>13.1f}",
         f"training_over_physics (c)/(a) = {result['training_over_physics']:.3f}",
+        f"training_over_crawl_physics (c)/(a') = {result['training_over_crawl_physics']:.3f}",
     ]
     return "\n".join(lines)
