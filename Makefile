@@ -1,5 +1,5 @@
 # Two commands (README quick start):
-#   make run    set up .venv and run the main job
+#   make run    set up .venv and run the main job: the dashboard, with a paper run training
 #   make test   set up .venv with the test tools and run the test suite
 PYTHON ?= python3
 VENV := .venv
@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/snakecpg train
+	$(BIN)/snakecpg serve
 
 # The browser tests drive Debian's chromium (never a downloaded browser build).
 CHROMIUM := /usr/bin/chromium

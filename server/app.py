@@ -1,0 +1,263 @@
+"""The live dashboard: a FastAPI app (REST API + the page in web/) and a viser server (the 3D view).
+
+``create_app(settings)`` builds the app; its lifespan owns the viser server (on its own port, bound
+to the same host as the API) and the one training worker thread. ``serve(args)`` is ``snakecpg
+serve``: one uvicorn worker, no reload; Ctrl-C / SIGTERM end the current run's logs cleanly
+(summary.json) before the process exits.
+
+Safety: both servers bind 127.0.0.1 by default. On any other host the server refuses to start
+without a token (``--token`` or the ``SNAKECPG_TOKEN`` environment variable); with a token every
+state-changing request needs ``Authorization: Bearer <token>`` and viser's controls are left out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import ipaddress
+import logging
+import os
+import signal
+import socket
+import sys
+from collections.abc import AsyncIterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from learning.config import ConfigError, ExperimentConfig, from_dict, load_toml, merge, to_dict
+from server import api
+from server.security import GuardMiddleware
+from server.worker import TrainingWorker
+
+log = logging.getLogger("snakecpg.server")
+
+WEB_DIR = Path(__file__).resolve().parent.parent / "web"
+TOKEN_ENV = "SNAKECPG_TOKEN"
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything the dashboard needs to start. ``speed`` None means as fast as possible."""
+
+    host: str = "127.0.0.1"
+    port: int = 8000
+    viser_port: int = 8080
+    runs_dir: Path = Path("runs")
+    base_config: dict[str, Any] = field(default_factory=dict)
+    """Overrides of the paper's ExperimentConfig (e.g. from --config FILE.toml) for every run."""
+    autostart: bool = True
+    token: str | None = field(default=None, repr=False)
+    speed: float | None = 1.0
+    plots: bool = True
+    """Write weights.png / trajectory.png when a run ends."""
+    viewer: bool = True
+    """Start the viser server (False: REST only, for headless use)."""
+    allowed_hosts: tuple[str, ...] | None = None
+    """Host header names accepted; None: the loopback names when bound to loopback, else any."""
+    max_body_bytes: int = 64 * 1024
+
+
+def is_loopback(host: str) -> bool:
+    if host.lower() in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def settings_from_args(args: argparse.Namespace) -> Settings:
+    """Settings from ``snakecpg serve``'s arguments (see server/cli.py)."""
+    base = load_toml(args.config) if getattr(args, "config", None) else {}
+    token = getattr(args, "token", None) or os.environ.get(TOKEN_ENV) or None
+    return Settings(
+        host=args.host,
+        port=args.port,
+        viser_port=args.viser_port,
+        runs_dir=Path(args.runs_dir),
+        base_config=base,
+        autostart=not getattr(args, "no_autostart", False),
+        token=token,
+    )
+
+
+def _display_host(host: str) -> str:
+    if host in ("0.0.0.0", "::", ""):
+        return "127.0.0.1"
+    return f"[{host}]" if ":" in host and not host.startswith("[") else host
+
+
+async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
+    """422 with FastAPI's detail list (made JSON-safe: a NaN input is echoed as "nan") and a one-line
+    ``message`` for people."""
+    errors = [api.finite_or_str(dict(e)) for e in exc.errors()]
+    for e in errors:
+        e.pop("url", None)
+    parts = []
+    for e in errors:
+        loc = ".".join(str(p) for p in e.get("loc", []) if p != "body") or "body"
+        parts.append(f"{loc}: {e.get('msg')}")
+    return JSONResponse({"detail": errors, "message": "; ".join(parts)}, status_code=422)
+
+
+def create_app(settings: Settings) -> FastAPI:
+    """The dashboard app. Raises ValueError (before anything starts) for an unsafe or bad setup."""
+    if not is_loopback(settings.host) and not settings.token:
+        raise ValueError(
+            f"refusing to serve on {settings.host!r} (not loopback) without a token: "
+            f"pass --token or set {TOKEN_ENV}"
+        )
+    try:
+        base_config = from_dict(ExperimentConfig, settings.base_config)
+    except ConfigError as exc:
+        raise ValueError(f"config error: {exc}") from None
+    base_dict = to_dict(base_config)
+    runs_dir = Path(settings.runs_dir)
+    allowed = settings.allowed_hosts
+    if allowed is None and is_loopback(settings.host):
+        allowed = (*LOOPBACK_NAMES, settings.host.strip("[]"))
+
+    def make_config(overrides: dict[str, Any]) -> ExperimentConfig:
+        return from_dict(ExperimentConfig, merge(settings.base_config, overrides))
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        runs_dir.mkdir(parents=True, exist_ok=True)
+        viser_server = None
+        publisher = None
+        if settings.viewer:
+            import viser
+
+            from server.scene import ViserDashboard
+
+            viser_server = viser.ViserServer(host=settings.host, port=settings.viser_port, verbose=False)
+            app.state.viser_port = viser_server.get_port()
+            print(
+                f"snakecpg 3D view (viser): http://{_display_host(settings.host)}:{app.state.viser_port}/",
+                flush=True,
+            )
+        worker = TrainingWorker(
+            runs_dir,
+            base_config,
+            autostart=settings.autostart,
+            speed=settings.speed,
+            plots=settings.plots,
+        )
+        if viser_server is not None:
+            publisher = ViserDashboard(
+                viser_server,
+                worker.submit,
+                make_config,
+                base_config,
+                read_only=settings.token is not None,
+                links_base=f"http://{_display_host(settings.host)}:{settings.port}",
+            )
+            worker.publisher = publisher
+            app.state.viewer_count = lambda: publisher.n_clients
+        app.state.worker = worker
+        app.state.viser = viser_server
+        worker.start()
+        try:
+            yield
+        finally:
+            # Joining may take a few seconds (closing the run writes summary.json and the plots).
+            await asyncio.to_thread(worker.stop)
+            if viser_server is not None:
+                viser_server.stop()
+
+    app = FastAPI(
+        title="snakecpg dashboard",
+        summary="Live CPG-actor-critic training of a wheeled snake robot",
+        version="0.1.0",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.worker = None
+    app.state.viser_port = None
+    app.state.viewer_count = lambda: 0
+    app.state.make_config = make_config
+    app.state.base_config_dict = base_dict
+    app.add_exception_handler(RequestValidationError, _validation_error)
+    app.include_router(api.status_router)
+    app.include_router(api.control_router)
+    app.include_router(api.runs_router)
+
+    @app.middleware("http")
+    async def headers(request: Request, call_next):
+        response = await call_next(request)
+        response.headers.setdefault("X-Content-Type-Options", "nosniff")
+        response.headers.setdefault("Referrer-Policy", "no-referrer")
+        # Lets the browser give this page a process of its own, apart from the (busy) viser iframe.
+        response.headers.setdefault("Origin-Agent-Cluster", "?1")
+        if request.url.path.startswith("/api/"):
+            response.headers.setdefault("Cache-Control", "no-store")
+        return response
+
+    app.add_middleware(
+        GuardMiddleware,
+        token=settings.token,
+        max_body_bytes=settings.max_body_bytes,
+        allowed_hosts=allowed,
+    )
+    app.mount("/", StaticFiles(directory=WEB_DIR, html=True), name="web")
+    return app
+
+
+def _bind(host: str, port: int) -> socket.socket:
+    family = socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.bind((host.strip("[]"), port))
+    sock.set_inheritable(True)
+    return sock
+
+
+def serve(args: argparse.Namespace) -> int:
+    """``snakecpg serve``: run the dashboard until Ctrl-C / SIGTERM. Returns the exit status."""
+    import uvicorn
+
+    settings = settings_from_args(args)
+    try:
+        # Bind first: a taken port fails here, before any run folder is created.
+        sock = _bind(settings.host, settings.port)
+    except OSError as exc:
+        print(f"snakecpg: cannot listen on {settings.host}:{settings.port}: {exc.strerror}", file=sys.stderr)
+        return 1
+    port = sock.getsockname()[1]
+    settings = replace(settings, port=port)
+    try:
+        app = create_app(settings)
+    except ValueError as exc:
+        sock.close()
+        print(f"snakecpg: {exc}", file=sys.stderr)
+        return 2
+    handler = logging.StreamHandler()
+    handler.setFormatter(logging.Formatter("%(levelname)s:     %(message)s"))
+    ours = logging.getLogger("snakecpg")
+    ours.addHandler(handler)
+    ours.setLevel(logging.INFO)
+    # No access log: the page polls the status twice a second. (Tokens travel in headers, never in
+    # URLs, so no log line could show one.)
+    config = uvicorn.Config(app, log_level="info", workers=1, reload=False, lifespan="on", access_log=False)
+    server = uvicorn.Server(config)
+    print(f"snakecpg dashboard: http://{_display_host(settings.host)}:{port}/", flush=True)
+    # uvicorn shuts down gracefully on SIGINT / SIGTERM (the lifespan closes the run), then re-raises
+    # the signal: make that a normal exit.
+    previous = signal.signal(signal.SIGTERM, lambda *_: None)
+    try:
+        server.run(sockets=[sock])
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        sock.close()
+    print("snakecpg: stopped; the run's logs are closed", file=sys.stderr)
+    return 0 if server.started else 1

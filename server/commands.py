@@ -1,0 +1,82 @@
+"""Typed commands from the web side (REST handlers, viser callbacks) to the training worker.
+
+Only the worker thread touches MuJoCo and the :class:`~learning.experiment.Trainer`. Everything else
+puts one of these on the worker's queue; the worker applies it between two control steps and answers
+through ``reply`` (a :class:`concurrent.futures.Future`) when the sender wants an answer.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+
+from learning.config import ExperimentConfig
+
+MAX_SPEED_FACTOR = 1000.0
+"""Largest accepted real-time factor for paced speeds; above what one core can do anyway."""
+
+
+class CommandError(Exception):
+    """A command cannot be applied in the worker's current state (the API answers 409)."""
+
+
+def _now() -> float:
+    return time.perf_counter()
+
+
+@dataclass
+class Command:
+    """Base of every command. ``created_s`` is ``time.perf_counter()`` when it was made."""
+
+    reply: Future | None = field(default=None, kw_only=True, repr=False)
+    created_s: float = field(default_factory=_now, kw_only=True, repr=False)
+
+
+@dataclass
+class SetFriction(Command):
+    """Change the wheel-floor friction from the next control step on."""
+
+    value: float
+    source: str = "api"
+
+
+@dataclass
+class Pause(Command):
+    """Stop stepping; the run stays open."""
+
+
+@dataclass
+class Resume(Command):
+    """Continue a paused run."""
+
+
+@dataclass
+class SetSpeed(Command):
+    """Pace sim time at ``factor`` x wall time; ``None`` means as fast as possible."""
+
+    factor: float | None
+
+
+@dataclass
+class NewRun(Command):
+    """End the current run cleanly (summary.json) and start one with ``config``."""
+
+    config: ExperimentConfig
+
+
+@dataclass
+class StopRun(Command):
+    """End the current run cleanly and stay idle."""
+
+
+@dataclass
+class Shutdown(Command):
+    """Wake the worker so it notices the stop event (sent at server shutdown)."""
+
+
+def speed_label(factor: float | None) -> str:
+    """``"max"`` or e.g. ``"x10"``."""
+    if factor is None:
+        return "max"
+    return f"x{factor:g}"

@@ -1,0 +1,146 @@
+"""Run folders on disk: listing, safe lookup by id, downloads (also of a run still being written).
+
+A run id is accepted only if it matches :data:`RUN_ID_RE` (no dots, no slashes) and the folder it
+names resolves to a direct child of the runs folder, so no request can reach outside it (``..``,
+``%2e%2e``, absolute paths and symlinks pointing elsewhere all fail).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import zipfile
+from pathlib import Path
+from typing import Any
+
+RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
+LOG_FILES = ("metrics.csv", "events.jsonl", "config.json", "summary.json")
+"""The files a run folder may be downloaded by (plus bundle.zip, which holds all of its files)."""
+BUNDLE_EXTRAS = ("weights.png", "trajectory.png")
+MEDIA_TYPES = {
+    "metrics.csv": "text/csv",
+    "events.jsonl": "application/x-ndjson",
+    "config.json": "application/json",
+    "summary.json": "application/json",
+}
+
+
+class RunNotFound(LookupError):
+    """No run folder with that id (or an id that is not acceptable)."""
+
+
+def run_dir(runs_dir: Path, run_id: str) -> Path:
+    """The folder of run ``run_id``, checked to be a real direct child of ``runs_dir``."""
+    if not isinstance(run_id, str) or not RUN_ID_RE.fullmatch(run_id):
+        raise RunNotFound("not a valid run id")
+    root = runs_dir.resolve()
+    path = (root / run_id).resolve()
+    if path.parent != root or not path.is_dir() or not (path / "config.json").is_file():
+        raise RunNotFound(f"no run {run_id!r}")
+    return path
+
+
+def read_complete(path: Path) -> bytes:
+    """The file's bytes up to its last newline: the complete lines of a log that may be growing."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    end = data.rfind(b"\n")
+    return data[: end + 1] if end >= 0 else b""
+
+
+def _last_line(path: Path, max_bytes: int = 4096) -> str | None:
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, 2)
+            size = fh.tell()
+            fh.seek(max(0, size - max_bytes))
+            tail = fh.read().decode("utf-8", "replace")
+    except OSError:
+        return None
+    lines = [line for line in tail.split("\n") if line.strip()]
+    # A last line without its newline may be half written: use the one before.
+    if lines and not tail.endswith("\n"):
+        lines = lines[:-1]
+    return lines[-1] if lines else None
+
+
+def _sim_time_from_metrics(path: Path) -> float | None:
+    line = _last_line(path)
+    if line is None or line.startswith("t_s"):
+        return 0.0 if line is not None else None
+    try:
+        return float(line.split(",", 1)[0])
+    except ValueError:
+        return None
+
+
+def describe_run(path: Path, current: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One row of the runs table. ``current`` is the live status if this is the worker's run."""
+    doc: dict[str, Any] = {}
+    try:
+        doc = json.loads((path / "config.json").read_text())
+    except (OSError, ValueError):
+        pass
+    config = doc.get("config", {}) if isinstance(doc.get("config"), dict) else {}
+    row: dict[str, Any] = {
+        "run_id": path.name,
+        "started_utc": doc.get("started_utc"),
+        "seed": doc.get("seed"),
+        "duration_s": config.get("duration_s"),
+        "state": None,
+        "sim_time_s": None,
+        "failure": None,
+        "files": sorted(p.name for p in path.iterdir() if p.is_file()),
+    }
+    summary_path = path / "summary.json"
+    if current is not None and current.get("run_id") == path.name and not summary_path.exists():
+        row["state"] = current["state"]
+        row["sim_time_s"] = current["sim_time_s"]
+        row["current"] = True
+        return row
+    row["current"] = False
+    if summary_path.exists():
+        try:
+            summary = json.loads(summary_path.read_text())
+            row["state"] = summary.get("state")
+            row["sim_time_s"] = summary.get("sim_time_s")
+            row["failure"] = summary.get("failure")
+            return row
+        except (OSError, ValueError):
+            pass
+    # No (readable) summary and not the live run: the server stopped without closing it.
+    row["state"] = "interrupted"
+    row["sim_time_s"] = _sim_time_from_metrics(path / "metrics.csv")
+    return row
+
+
+def list_runs(runs_dir: Path, current: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """Every run folder under ``runs_dir``, newest first."""
+    if not runs_dir.is_dir():
+        return []
+    rows = []
+    for path in runs_dir.iterdir():
+        if path.is_dir() and RUN_ID_RE.fullmatch(path.name) and (path / "config.json").is_file():
+            try:
+                row = describe_run(run_dir(runs_dir, path.name), current)
+                row["_mtime_ns"] = (path / "config.json").stat().st_mtime_ns
+            except (RunNotFound, OSError):
+                continue
+            rows.append(row)
+    # started_utc has whole seconds: the config.json's mtime orders runs started in the same second.
+    rows.sort(key=lambda r: (r.get("started_utc") or "", r.pop("_mtime_ns")), reverse=True)
+    return rows
+
+
+def bundle(path: Path, live: bool) -> bytes:
+    """A zip of the run folder's files; a live run's logs are cut at their last complete line."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as zf:
+        for name in (*LOG_FILES, *BUNDLE_EXTRAS):
+            file = path / name
+            if not file.is_file():
+                continue
+            data = read_complete(file) if live and name.endswith((".csv", ".jsonl")) else file.read_bytes()
+            zf.writestr(f"{path.name}/{name}", data)
+    return buf.getvalue()

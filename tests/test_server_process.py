@@ -1,0 +1,158 @@
+"""`snakecpg serve` as a real uvicorn process: health, status, clean SIGINT / SIGTERM, restart."""
+
+import csv
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from learning.experiment import METRIC_COLUMNS
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def get(base, path):
+    with urllib.request.urlopen(base + path, timeout=10) as r:
+        return r.status, r.read()
+
+
+def post(base, path, body):
+    req = urllib.request.Request(
+        base + path, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}
+    )
+    with urllib.request.urlopen(req, timeout=10) as r:
+        return json.load(r)
+
+
+def start(runs_dir, *extra):
+    port, viser_port = free_port(), free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viser-port", str(viser_port)]
+        + ["--runs-dir", str(runs_dir), *extra],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise AssertionError(f"serve exited early:\n{proc.stdout.read()}")
+        try:
+            get(base, "/api/health")
+            return proc, base
+        except OSError:
+            time.sleep(0.1)
+    proc.kill()
+    raise AssertionError("serve did not answer in time")
+
+
+def stop(proc, sig=signal.SIGINT):
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=60)
+    return proc.returncode, out
+
+
+def status(base):
+    return json.loads(get(base, "/api/status")[1])
+
+
+def wait_status(base, predicate, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        st = status(base)
+        if predicate(st):
+            return st
+        time.sleep(0.05)
+    raise AssertionError(f"status never matched: {st}")
+
+
+def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path):
+    proc, base = start(tmp_path)
+    try:
+        assert json.loads(get(base, "/api/health")[1])["ok"] is True
+        st = wait_status(base, lambda s: s["state"] == "running" and s["sim_time_s"] > 0.2)
+        assert st["speed"] == "x1"  # real time by default
+        post(base, "/api/speed", {"factor": "max"})
+        post(base, "/api/friction", {"value": 0.1})
+        st = wait_status(base, lambda s: s["sim_time_s"] > 3.0)
+        status_code, page = get(base, "/")
+        assert status_code == 200 and b"<iframe" in page
+        run_id = st["run_id"]
+    finally:
+        code, out = stop(proc)
+    assert code == 0, out
+    assert "Traceback" not in out
+    run_dir = tmp_path / run_id
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["state"] == "stopped" and summary["sim_time_s"] >= 3.0
+    with open(run_dir / "metrics.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == METRIC_COLUMNS
+    assert all(len(r) == len(METRIC_COLUMNS) for r in rows[1:])
+    assert float(rows[-1][0]) == pytest.approx(summary["sim_time_s"])
+    events = [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
+    assert events[-1]["event"] == "run_ended" and events[-1]["state"] == "stopped"
+
+    # Restart (SIGTERM this time, no autostart): the earlier run is listed and its logs are served.
+    proc, base = start(tmp_path, "--no-autostart")
+    try:
+        assert status(base)["state"] == "idle"
+        runs = json.loads(get(base, "/api/runs")[1])
+        assert [r["run_id"] for r in runs] == [run_id]
+        assert runs[0]["state"] == "stopped" and runs[0]["current"] is False
+        _, body = get(base, f"/api/runs/{run_id}/metrics.csv")
+        assert body == (run_dir / "metrics.csv").read_bytes()
+        assert json.loads(get(base, f"/api/runs/{run_id}/summary.json")[1]) == summary
+        with pytest.raises(urllib.error.HTTPError) as info:
+            get(base, "/api/runs/../../pyproject.toml")  # sent as is: urllib does not resolve dots
+        assert info.value.code == 404
+    finally:
+        code, out = stop(proc, signal.SIGTERM)
+    assert code == 0, out
+    assert sorted(p.name for p in tmp_path.iterdir()) == [run_id]  # no run was started
+
+
+def test_serve_refuses_a_public_host_without_a_token(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "server.cli", "serve", "--host", "0.0.0.0", "--port", str(free_port())]
+        + ["--runs-dir", str(tmp_path / "runs")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={"PATH": "/usr/bin:/bin"},
+    )
+    assert out.returncode == 2
+    assert "token" in out.stderr and "SNAKECPG_TOKEN" in out.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_serve_reports_a_taken_port(tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        out = subprocess.run(
+            [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--runs-dir", str(tmp_path)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    assert out.returncode == 1 and "cannot listen" in out.stderr
+    assert not any(tmp_path.iterdir())

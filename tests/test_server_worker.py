@@ -1,0 +1,197 @@
+"""The training worker alone, with a recording fake publisher instead of viser."""
+
+import json
+import threading
+import time
+
+import pytest
+
+from learning.config import ExperimentConfig, from_dict
+from server.commands import CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed
+from server.worker import TrainingWorker
+
+
+class RecordingPublisher:
+    """Counts what the worker publishes, with wall times."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.calls = {"run_started": [], "frame": [], "status": [], "curves": [], "trail": []}
+
+    def _add(self, kind, item):
+        with self.lock:
+            self.calls[kind].append((time.perf_counter(), item))
+
+    def run_started(self, status):
+        self._add("run_started", status)
+
+    def frame(self, frame):
+        self._add("frame", frame)
+
+    def status(self, status):
+        self._add("status", status)
+
+    def curves(self, history, motoneurons):
+        self._add("curves", (len(history), None if motoneurons is None else motoneurons.shape))
+
+    def trail(self, trail):
+        self._add("trail", trail.n_chunks)
+
+    def count(self, kind, since=0.0):
+        with self.lock:
+            return sum(1 for t, _ in self.calls[kind] if t >= since)
+
+
+def cfg(**fields):
+    return from_dict(ExperimentConfig, {"duration_s": 1000.0, **fields})
+
+
+@pytest.fixture
+def make_worker(tmp_path):
+    workers = []
+
+    def make(**kwargs):
+        pub = RecordingPublisher()
+        w = TrainingWorker(
+            tmp_path, kwargs.pop("config", cfg()), publisher=pub, plots=False, **{"speed": None, **kwargs}
+        )
+        w.start()
+        workers.append(w)
+        return w, pub
+
+    yield make
+    for w in workers:
+        w.stop()
+
+
+def wait_for(predicate, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    raise AssertionError("condition not met in time")
+
+
+def test_max_speed_publishes_at_fixed_rates_not_per_step(make_worker):
+    w, pub = make_worker()
+    wait_for(lambda: w.status()["state"] == "running")
+    t0 = time.perf_counter()
+    steps0 = w.steps_done
+    time.sleep(2.0)
+    elapsed = time.perf_counter() - t0
+    steps = w.steps_done - steps0
+    frames = pub.count("frame", t0)
+    assert steps > 100  # well above the pose rate: publishing is not per step
+    assert 20 * elapsed <= frames <= 32 * elapsed
+    assert pub.count("curves", t0) <= 3 * elapsed and pub.count("status", t0) <= 5 * elapsed
+    frame = pub.calls["frame"][-1][1]
+    assert frame.positions.shape == (30, 3) and frame.wxyzs.shape == (30, 4)
+    assert frame.motoneurons.shape == (100, 2)
+    assert w.status()["real_time_factor"] > 2.0
+
+
+def test_real_time_pacing_tracks_wall_time_and_stays_smooth(make_worker):
+    w, pub = make_worker(speed=1.0)
+    wait_for(lambda: w.status()["state"] == "running")
+    time.sleep(0.5)
+    s0, t0 = w.status()["sim_time_s"], time.perf_counter()
+    time.sleep(2.0)
+    rate = (w.status()["sim_time_s"] - s0) / (time.perf_counter() - t0)
+    assert rate == pytest.approx(1.0, abs=0.15)
+    # Steps come 10 per second, poses ~30: the frames in between are interpolated.
+    assert pub.count("frame", t0) >= 25 * 1.5
+    w.submit(SetSpeed(10.0)).result(5)
+    time.sleep(0.3)
+    s0, t0 = w.status()["sim_time_s"], time.perf_counter()
+    time.sleep(1.5)
+    rate = (w.status()["sim_time_s"] - s0) / (time.perf_counter() - t0)
+    assert rate == pytest.approx(10.0, rel=0.2)
+    assert w.status()["speed"] == "x10"
+
+
+def test_friction_reaches_the_physics_within_one_step_at_every_speed(make_worker):
+    w, _ = make_worker(speed=1.0)
+    wait_for(lambda: w.status()["state"] == "running")
+    for speed in (1.0, 10.0, None):
+        w.submit(SetSpeed(speed)).result(5)
+        for mu in (0.1, 0.7):
+            reply = w.submit(SetFriction(mu)).result(5)
+            assert reply["applied"] and reply["value"] == mu
+            assert reply["latency_ms"] < 100
+            assert w.status()["friction"] == mu
+    assert max(w.friction_latencies_s) < 0.1
+    run_dir = w.runs_dir / w.status()["run_id"]
+    events = [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
+    changes = [e for e in events if e["event"] == "friction_changed"]
+    assert [e["friction"] for e in changes] == [0.1, 0.7] * 3
+
+
+def test_pause_resume_and_friction_while_paused(make_worker):
+    w, _ = make_worker()
+    wait_for(lambda: w.status()["sim_time_s"] > 1.0)
+    w.submit(Pause()).result(5)
+    st = w.status()
+    assert st["state"] == "paused"
+    time.sleep(0.3)
+    assert w.status()["sim_time_s"] == st["sim_time_s"]
+    reply = w.submit(SetFriction(0.2)).result(5)
+    assert reply["pending"] and not reply["applied"]
+    assert reply["applies_at_s"] == pytest.approx(st["sim_time_s"])
+    w.submit(Resume()).result(5)
+    wait_for(lambda: w.status()["sim_time_s"] > st["sim_time_s"] + 0.5)
+    assert w.status()["friction"] == 0.2 and w.status()["state"] == "running"
+
+
+def test_new_run_closes_the_old_one_and_finished_runs_refuse_commands(make_worker):
+    w, pub = make_worker()
+    wait_for(lambda: w.status()["sim_time_s"] > 0.5)
+    old = w.status()["run_id"]
+    reply = w.submit(NewRun(cfg(duration_s=1.0, seed=4))).result(10)
+    assert reply["run_id"] != old
+    summary = json.loads((w.runs_dir / old / "summary.json").read_text())
+    assert summary["state"] == "stopped"
+    wait_for(lambda: w.status()["state"] == "finished")
+    st = w.status()
+    assert st["sim_time_s"] == pytest.approx(1.0) and st["seed"] == 4
+    assert (w.runs_dir / reply["run_id"] / "summary.json").exists()
+    with pytest.raises(CommandError, match="no run in progress"):
+        w.submit(Pause()).result(5)
+    assert len(pub.calls["run_started"]) == 2
+
+
+def test_no_autostart_is_idle_and_stop_closes_the_run(make_worker):
+    w, _ = make_worker(autostart=False)
+    time.sleep(0.2)
+    assert w.status()["state"] == "idle" and w.status()["run_id"] is None
+    with pytest.raises(CommandError):
+        w.submit(SetFriction(0.5)).result(5)
+    w.submit(NewRun(cfg())).result(10)
+    run_id = w.status()["run_id"]
+    w.stop()
+    assert not w.is_alive()
+    assert json.loads((w.runs_dir / run_id / "summary.json").read_text())["state"] == "stopped"
+
+
+def test_a_failing_run_is_shown_and_closed_and_the_worker_lives_on(make_worker):
+    from sim.coupled import NumericalFault
+
+    w, _ = make_worker()
+    wait_for(lambda: w.status()["sim_time_s"] > 0.2)
+    trainer = w._trainer
+
+    def faulty_step():
+        trainer.fail("non-finite state at t = 1.000 s")
+        raise NumericalFault("non-finite state at t = 1.000 s")
+
+    trainer.step = faulty_step
+    wait_for(lambda: w.status()["state"] == "failed")
+    st = w.status()
+    assert st["failure"].startswith("non-finite state")
+    summary = json.loads((w.runs_dir / st["run_id"] / "summary.json").read_text())
+    assert summary["state"] == "failed" and summary["failure"] == st["failure"]
+    with pytest.raises(CommandError):
+        w.submit(SetFriction(0.5)).result(5)
+    assert w.is_alive()
+    w.submit(NewRun(cfg(duration_s=1.0))).result(10)
+    wait_for(lambda: w.status()["state"] == "finished")
