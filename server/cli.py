@@ -212,14 +212,20 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=_finite_float, default=25.0)
     p.set_defaults(func=cmd_gait)
 
-    p = sub.add_parser("serve", help="the live dashboard (FastAPI + viser)")
-    p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=8000)
-    p.add_argument("--viser-port", type=int, default=8080)
+    p = sub.add_parser("serve", help="the live dashboard (FastAPI + viser) with a training run")
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="bind address of the API and viser (default loopback; others need a token)",
+    )
+    p.add_argument("--port", type=int, default=8000, help="dashboard / API port (default 8000)")
+    p.add_argument("--viser-port", type=int, default=8080, help="viser 3D scene port (default 8080)")
     p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, metavar="DIR")
-    p.add_argument("--config", metavar="FILE.toml")
-    p.add_argument("--no-autostart", action="store_true")
-    p.add_argument("--token", default=None)
+    p.add_argument("--config", metavar="FILE.toml", help="config of the runs the dashboard starts")
+    p.add_argument("--no-autostart", action="store_true", help="start idle instead of training")
+    p.add_argument(
+        "--token", default=None, help="bearer token for state-changing requests (or env SNAKECPG_TOKEN)"
+    )
     p.set_defaults(func=cmd_serve)
     return parser
 
