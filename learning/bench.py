@@ -96,7 +96,8 @@ def _time_cpg(cfg: ExperimentConfig, sim_s: float) -> float:
     return time.perf_counter() - t0
 
 
-def _time_training(cfg: ExperimentConfig, sim_s: float, runs_dir: str) -> float:
+def time_training(cfg: ExperimentConfig, sim_s: float, runs_dir: str) -> float:
+    """Wall seconds of ``sim_s`` simulated seconds of the full training loop, logging to ``runs_dir``."""
     trainer = Trainer(replace(cfg, duration_s=sim_s + 1.0), runs_dir=runs_dir, plots=False)
     n = int(round(sim_s / cfg.system.control_interval_s))
     t0 = time.perf_counter()
@@ -117,12 +118,12 @@ def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats:
         # Warm-up: compile (or load cached) numba kernels and touch every code path once.
         _time_physics(cfg, 0.2)
         _time_cpg(cfg, 0.2)
-        _time_training(cfg, 0.5, runs_dir)
+        time_training(cfg, 0.5, runs_dir)
         for _ in range(repeats):
             best["physics"] = min(best["physics"], _time_physics(cfg, sim_s))
             best["physics_crawl"] = min(best["physics_crawl"], _time_physics_replay(cfg, ctrls))
             best["cpg"] = min(best["cpg"], _time_cpg(cfg, sim_s))
-            best["training"] = min(best["training"], _time_training(cfg, sim_s, runs_dir))
+            best["training"] = min(best["training"], time_training(cfg, sim_s, runs_dir))
     us_per_sim_s = {k: v / sim_s * 1e6 for k, v in best.items()}
     return {
         "sim_seconds_per_measurement": sim_s,

@@ -30,12 +30,11 @@ import sys
 import tempfile
 import time
 import urllib.request
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from learning.bench import time_training
 from learning.config import ExperimentConfig
-from learning.experiment import Trainer
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
@@ -58,15 +57,8 @@ def headless_rtf(sim_s: float = 20.0) -> float:
     """Real-time factor of a headless Trainer (this process, logging to a temporary folder)."""
     cfg = ExperimentConfig()
     with tempfile.TemporaryDirectory() as runs_dir:
-        trainer = Trainer(replace(cfg, duration_s=sim_s + 1.0), runs_dir=runs_dir, plots=False)
-        trainer.step()  # compile / load the numba kernels outside the timing
-        n = int(round(sim_s / cfg.system.control_interval_s))
-        t0 = time.perf_counter()
-        for _ in range(n):
-            trainer.step()
-        elapsed = time.perf_counter() - t0
-        trainer.close()
-    return sim_s / elapsed
+        time_training(cfg, 0.2, runs_dir)  # compile / load the numba kernels outside the timing
+        return sim_s / time_training(cfg, sim_s, runs_dir)
 
 
 class _Api:

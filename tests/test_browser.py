@@ -14,15 +14,8 @@ from pathlib import Path
 import pytest
 from test_server_process import post, start, status, stop, wait_status
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--no-first-run",
-    "--disable-sync",
-]
+from server.bench import CHROMIUM, CHROMIUM_ARGS
+
 OUT = Path(__file__).resolve().parent.parent / "test-output"
 TIMEOUT_MS = 45_000
 
