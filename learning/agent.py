@@ -130,7 +130,7 @@ class LearnerConfig:
     """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s; the paper writes 1 with torques in
     units it does not give). With c = 1 and these muscle gains the energy term (0.47 at friction 1)
     outweighs the forward speed (0.36 m/s), so straight crawling earns -0.25 per step; the pressure to
-    lower both drives then leaked into w1, w2 and steered the wrong way in 3 of 40 steering runs.
+    lower both drives then leaked into w1, w2 and made 5 of 40 steering-sweep runs fail.
     c = 0.25 is the paper's reward with torques in units of 2 N m."""
     learning: bool = True
     """False freezes every weight (the no-learning comparison run); noise is still applied."""
