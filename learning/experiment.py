@@ -230,6 +230,7 @@ class Trainer:
         self._closed = False
         self.run_dir: Path | None = None
         self._metrics = None
+        self._rows: list[str] = []
         self._events = None
         if runs_dir is not None:
             self._open_run_dir(Path(runs_dir))
@@ -246,9 +247,10 @@ class Trainer:
             "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         }
         (self.run_dir / "config.json").write_text(json.dumps(config_doc, indent=2) + "\n")
-        self._metrics = open(self.run_dir / "metrics.csv", "w", buffering=1 << 16)
-        self._metrics.write(",".join(METRIC_COLUMNS) + "\n")
-        self._metrics.flush()
+        # Unbuffered binary file: rows are collected as whole lines and written in one call per
+        # flush, so the file only ever ends at a line boundary (a kill cannot tear a row).
+        self._metrics = open(self.run_dir / "metrics.csv", "wb", buffering=0)
+        self._metrics.write((",".join(METRIC_COLUMNS) + "\n").encode())
         self._last_flush = time.perf_counter()
         self._events = open(self.run_dir / "events.jsonl", "w")
         self.log_event(
@@ -258,6 +260,12 @@ class Trainer:
             target_heading_deg=self.target_deg,
             initial_heading_deg=self.cfg.initial_heading,
         )
+
+    def flush(self) -> None:
+        """Write the metrics rows collected since the last flush (whole lines, one write call)."""
+        if self._metrics is not None and self._rows:
+            self._metrics.write(("\n".join(self._rows) + "\n").encode())
+            self._rows.clear()
 
     def log_event(self, kind: str, **fields: Any) -> None:
         """Append an event (with the current sim time) to events.jsonl and flush it."""
@@ -380,10 +388,10 @@ class Trainer:
         along = centroid[0] * math.cos(tr) + centroid[1] * math.sin(tr)
         self.phases[-1].add(rec.t_s, abs(next_features[0]), along, r, agent.weights)
         if self._metrics is not None and self.step_index % self.cfg.log_every == 0:
-            self._metrics.write(",".join(f"{v:.9g}" for v in rec.row()) + "\n")
+            self._rows.append(",".join(f"{v:.9g}" for v in rec.row()))
             now = time.perf_counter()
             if now - self._last_flush >= FLUSH_INTERVAL_S:
-                self._metrics.flush()
+                self.flush()
                 self._last_flush = now
         if self.step_index >= self.n_steps_total:
             self.state = "finished"
@@ -421,7 +429,7 @@ class Trainer:
             self.state = state
         summary = self.summary()
         if self.run_dir is not None:
-            self._metrics.flush()
+            self.flush()
             self._metrics.close()
             self.log_event("run_ended", state=self.state, sim_time_s=summary["sim_time_s"])
             self._events.close()

@@ -10,12 +10,14 @@ import numpy as np
 
 
 def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
-    """metrics.csv as a dict of column arrays."""
-    path = Path(run_dir) / "metrics.csv"
-    with open(path) as fh:
-        header = fh.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if data.size == 0:
+    """metrics.csv as a dict of column arrays. A last line without its newline (a run killed while
+    writing, which this project's writer avoids but other tools may not) is ignored."""
+    text = (Path(run_dir) / "metrics.csv").read_text()
+    lines = text.split("\n")
+    header = lines[0].strip().split(",")
+    body = [line for line in lines[1:-1] if line]  # lines[-1] is "" or an unterminated row
+    data = np.array([[float(v) for v in line.split(",")] for line in body]) if body else None
+    if data is None or data.ndim != 2:
         data = np.zeros((0, len(header)))
     return {name: data[:, i] for i, name in enumerate(header)}
 

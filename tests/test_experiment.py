@@ -166,3 +166,53 @@ def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path, monkeypatch):
         tracemalloc.stop()
         trainer.close()
     assert later - full < 32 * 1024, f"{later - full} bytes more after 50 s"
+
+
+def test_metrics_file_ends_on_a_line_boundary_when_killed(tmp_path):
+    """SIGKILL mid-run: metrics.csv parses completely (no torn last row) and reaches close to the
+    kill (rows are flushed at least every 0.5 s of wall time)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "train",
+            "--duration",
+            "3000",
+            "--runs-dir",
+            str(tmp_path),
+            "--quiet",
+            "--no-plots",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        metrics = None
+        while time.monotonic() < deadline:
+            found = list(tmp_path.glob("*/metrics.csv"))
+            if found and found[0].stat().st_size > 20_000:
+                metrics = found[0]
+                break
+            time.sleep(0.2)
+        assert metrics is not None, "the run never wrote rows"
+        time.sleep(2.0)
+        size_before_kill = metrics.stat().st_size
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = metrics.read_text()
+    assert text.endswith("\n")
+    m = read_metrics(metrics.parent)
+    assert len(m["t_s"]) == text.count("\n") - 1
+    assert np.allclose(np.diff(m["t_s"]), 0.1)
+    # Nothing older than the last flush is missing: the file grew up to the kill.
+    assert len(text) >= size_before_kill
