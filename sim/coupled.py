@@ -166,6 +166,16 @@ class NumericalFault(RuntimeError):
     """The physics or the CPG produced a non-finite or diverging state."""
 
 
+# MuJoCo's own guards: on a bad control it zeroes the controls, on a bad position, velocity or
+# acceleration it resets the state. Either would silently corrupt a run, so each counts as a fault.
+_GUARDED_WARNINGS = (
+    ("bad control (non-finite or above 1e10)", mujoco.mjtWarning.mjWARN_BADCTRL),
+    ("bad position", mujoco.mjtWarning.mjWARN_BADQPOS),
+    ("bad velocity", mujoco.mjtWarning.mjWARN_BADQVEL),
+    ("bad acceleration", mujoco.mjtWarning.mjWARN_BADQACC),
+)
+
+
 class CoupledSystem:
     """Robot + CPG, advanced one control interval at a time.
 
@@ -245,6 +255,7 @@ class CoupledSystem:
         """Put the snake at the origin, straight and at rest, its head pointing along ``heading_rad``
         (counter-clockwise from +x), with the CPG in its warmed-up rhythm (paper Sec. 4.1)."""
         mujoco.mj_resetData(self.model, self.data)
+        self._warning_counts = {index: 0 for _, index in _GUARDED_WARNINGS}
         self._qpos[self.root_yaw_qadr] = heading_rad
         self.cpg_state[...] = self._warm_state
         if target_heading_rad is not None:
@@ -317,6 +328,12 @@ class CoupledSystem:
         result = IntervalResult(acc[0] / n, acc[1] / n, acc[2] / n, acc[3] / n)
         if not (np.isfinite(acc[:4]).all() and np.isfinite(self._qpos[:3]).all()):
             raise NumericalFault(f"non-finite state at t = {self.time_s:.3f} s")
+        warnings = self.data.warning
+        for name, index in _GUARDED_WARNINGS:
+            count = int(warnings[index].number)
+            if count != self._warning_counts[index]:
+                self._warning_counts[index] = count
+                raise NumericalFault(f"MuJoCo reported a {name} at t = {self.time_s:.3f} s")
         return result
 
     # ------------------------------------------------------------ observations

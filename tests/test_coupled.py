@@ -127,3 +127,17 @@ def test_timestep_matches_a_fine_reference():
     speed, turn = rates(0.004, 2)
     assert speed == pytest.approx(speed_ref, rel=0.10)
     assert turn == pytest.approx(turn_ref, rel=0.25)
+
+
+@pytest.mark.parametrize("bad_gain", [float("nan"), 1e6, 1e12])
+def test_numerical_faults_are_detected_within_one_control_step(bad_gain):
+    """A NaN torque, a diverging state (MuJoCo would reset it) or an absurd torque (MuJoCo would
+    zero it) all raise NumericalFault in the control step where they happen."""
+    from sim.coupled import NumericalFault
+
+    s = CoupledSystem()
+    for _ in range(5):
+        s.advance(0.5, 0.5)
+    s._gains[0] = bad_gain  # fault injection: the muscle law's K_m
+    with pytest.raises(NumericalFault):
+        s.advance(0.5, 0.5)

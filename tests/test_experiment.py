@@ -216,3 +216,22 @@ def test_metrics_file_ends_on_a_line_boundary_when_killed(tmp_path):
     assert np.allclose(np.diff(m["t_s"]), 0.1)
     # Nothing older than the last flush is missing: the file grew up to the kill.
     assert len(text) >= size_before_kill
+
+
+def test_a_numerical_fault_fails_the_run_and_writes_no_bad_row(tmp_path):
+    from sim.coupled import NumericalFault
+
+    trainer = Trainer(short(5.0), runs_dir=tmp_path, plots=False)
+    for _ in range(10):
+        trainer.step()
+    trainer.system._gains[0] = float("nan")  # fault injection into eq. (1)
+    with pytest.raises(NumericalFault):
+        trainer.step()
+    assert trainer.state == "failed" and "non-finite" in trainer.failure
+    summary = trainer.close()
+    assert summary["state"] == "failed" and summary["failure"] == trainer.failure
+    m = read_metrics(trainer.run_dir)
+    assert len(m["t_s"]) == 10 and np.all(np.isfinite(np.column_stack(list(m.values()))))
+    events = [json.loads(x) for x in (trainer.run_dir / "events.jsonl").read_text().splitlines()]
+    failed = [e for e in events if e["event"] == "run_failed"]
+    assert len(failed) == 1 and failed[0]["t_s"] == pytest.approx(1.0)
