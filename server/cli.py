@@ -144,6 +144,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from learning.replay import replay
+
+    result = replay(args.run_dir, runs_dir=args.runs_dir)
+    print(json.dumps(result, indent=2))
+    return 0 if result["identical"] else 1
+
+
 def cmd_gait(args: argparse.Namespace) -> int:
     from learning.sweep import format_gait, gait_table
 
@@ -206,6 +214,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs-dir", default=None, metavar="DIR")
     p.add_argument("--out", metavar="FILE.json")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("replay", help="re-run a run folder (config + recorded friction changes), compare")
+    p.add_argument("run_dir", metavar="RUN_DIR")
+    p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, metavar="DIR", help="where the replay goes")
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("gait", help="open-loop gait table: speed and turn rate vs drive difference")
     p.add_argument("--config", metavar="FILE.toml")

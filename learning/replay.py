@@ -1,0 +1,67 @@
+"""Replay a run from its folder: the resolved config (config.json) plus the recorded interventions
+(friction changes made by a user, from events.jsonl), applied at the same sim times.
+
+Everything else in a run is determined by its config and seed, so a replay reproduces the original
+metrics.csv exactly (on the same machine and package versions).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from learning.config import ConfigError, ExperimentConfig, from_dict
+from learning.experiment import Trainer
+from learning.plots import read_events, read_metrics
+
+
+def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, list[tuple[float, float, str]], float]:
+    """The config, the user interventions [(t_s, friction, source)] and the last logged sim time."""
+    run_dir = Path(run_dir)
+    try:
+        doc = json.loads((run_dir / "config.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"{run_dir}: no readable config.json ({exc})") from None
+    cfg = from_dict(ExperimentConfig, doc["config"])
+    interventions = [
+        (float(e["t_s"]), float(e["friction"]), str(e.get("source", "user")))
+        for e in read_events(run_dir)
+        if e.get("event") == "friction_changed" and e.get("source") != "schedule"
+    ]
+    m = read_metrics(run_dir)
+    last_t = float(m["t_s"][-1]) if len(m["t_s"]) else 0.0
+    return cfg, interventions, last_t
+
+
+def replay(run_dir: str | Path, runs_dir: str | Path, plots: bool = False) -> dict[str, Any]:
+    """Re-run ``run_dir`` into a new folder under ``runs_dir`` up to the original's last row and
+    compare the two metrics.csv files. Returns the comparison."""
+    run_dir = Path(run_dir)
+    cfg, interventions, last_t = load_run(run_dir)
+    trainer = Trainer(cfg, runs_dir=runs_dir, plots=plots)
+    pending = sorted(interventions)
+    n_steps = int(round(last_t / trainer.dt_s))
+    while trainer.step_index < n_steps and not trainer.finished:
+        while pending and math.isclose(pending[0][0], trainer.sim_time_s, abs_tol=1e-6):
+            _, mu, source = pending.pop(0)
+            trainer.request_friction(mu, source=f"replay of {source}")
+        trainer.step()
+    trainer.close(state="stopped" if not trainer.finished else None)
+    original = (run_dir / "metrics.csv").read_bytes()
+    replayed = (trainer.run_dir / "metrics.csv").read_bytes()
+    first_diff = None
+    if original != replayed:
+        for i, (a, b) in enumerate(zip(original.splitlines(), replayed.splitlines(), strict=False)):
+            if a != b:
+                first_diff = i
+                break
+    return {
+        "original": str(run_dir),
+        "replay": str(trainer.run_dir),
+        "interventions": len(interventions),
+        "rows": original.count(b"\n") - 1,
+        "identical": original == replayed,
+        "first_differing_line": first_diff,
+    }
