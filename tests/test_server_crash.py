@@ -1,0 +1,46 @@
+"""Crash durability: SIGKILL the server mid-run, start it again. The run is listed as interrupted,
+its metrics.csv parses completely and reaches to within about a second of the kill."""
+
+import json
+import signal
+import time
+
+from test_server_process import get, post, start, status, stop, wait_status
+
+from learning.plots import read_metrics
+
+
+def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path):
+    runs = tmp_path / "runs"
+    proc, base = start(runs)
+    try:
+        post(base, "/api/speed", {"factor": 10})
+        st = wait_status(base, lambda s: s["state"] == "running" and s["sim_time_s"] > 20.0, timeout=60)
+        run_id = st["run_id"]
+        time.sleep(1.0)
+        sim_at_kill = status(base)["sim_time_s"]
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    run_dir = runs / run_id
+    text = (run_dir / "metrics.csv").read_text()
+    assert text.endswith("\n")  # no torn last row
+    m = read_metrics(run_dir)
+    assert len(m["t_s"]) == text.count("\n") - 1
+    # At x10, one second of wall time is 10 s of sim time; rows are flushed every 0.5 s.
+    assert m["t_s"][-1] >= sim_at_kill - 10.0
+    events = [json.loads(x) for x in (run_dir / "events.jsonl").read_text().splitlines()]
+    assert events[0]["event"] == "run_started"
+    assert not (run_dir / "summary.json").exists()
+
+    proc, base = start(runs, "--no-autostart")
+    try:
+        rows = json.loads(get(base, "/api/runs")[1])
+        row = next(r for r in rows if r["run_id"] == run_id)
+        assert row["state"] == "interrupted"
+        code, body = get(base, f"/api/runs/{run_id}/metrics.csv")
+        assert code == 200 and body.decode() == text
+    finally:
+        stop(proc)
