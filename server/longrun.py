@@ -1,0 +1,85 @@
+"""``python -m server.longrun``: a full paper run (3000 sim s) served at max speed with one viewer
+connected (a receive-only websocket client). Samples the server's resident memory every few seconds,
+then checks that every metrics.csv row is present. Takes about two minutes on this machine."""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from learning.plots import read_metrics
+from server.bench import _start_server
+
+
+def _rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def run_long(sample_s: float = 5.0) -> dict:
+    """Serve one default (3000 s) run to the end with a viewer; return memory samples and checks."""
+    from websockets.sync.client import connect
+
+    with tempfile.TemporaryDirectory() as runs_dir:
+        proc, api = _start_server(runs_dir)
+        stop = threading.Event()
+        frames = [0]
+
+        def viewer() -> None:
+            port = api.get("/api/info")["viser_port"]
+            with connect(f"ws://127.0.0.1:{port}", subprotocols=["viser-v1.1.1"], max_size=None) as ws:
+                while not stop.is_set():
+                    try:
+                        ws.recv(timeout=0.5)
+                        frames[0] += 1
+                    except TimeoutError:
+                        continue
+
+        thread = threading.Thread(target=viewer, daemon=True)
+        thread.start()
+        try:
+            api.post("/api/speed", {"factor": "max"})
+            samples = []
+            t0 = time.perf_counter()
+            while True:
+                st = api.get("/api/status")
+                samples.append(
+                    (round(time.perf_counter() - t0, 1), st["sim_time_s"], round(_rss_mb(proc.pid), 1))
+                )
+                if st["state"] != "running":
+                    break
+                time.sleep(sample_s)
+            run_id = st["run_id"]
+        finally:
+            stop.set()
+            thread.join(5)
+            proc.terminate()
+            proc.wait(60)
+        m = read_metrics(Path(runs_dir) / run_id)
+        summary = json.loads((Path(runs_dir) / run_id / "summary.json").read_text())
+    warm = [s[2] for s in samples if s[1] >= 300.0]
+    return {
+        "state": st["state"],
+        "sim_time_s": st["sim_time_s"],
+        "wall_s": samples[-1][0],
+        "rows": len(m["t_s"]),
+        "rows_expected": int(round(summary["sim_time_s"] / 0.1)),
+        "viewer_frames": frames[0],
+        "rss_mb_after_warmup_min": min(warm) if warm else None,
+        "rss_mb_after_warmup_max": max(warm) if warm else None,
+        "samples_wall_sim_rss": samples,
+    }
+
+
+if __name__ == "__main__":
+    result = run_long()
+    print(json.dumps({k: v for k, v in result.items() if k != "samples_wall_sim_rss"}, indent=2))
+    print("samples (wall s, sim s, RSS MB):", result["samples_wall_sim_rss"][::4])
+    sys.exit(0 if result["rows"] == result["rows_expected"] else 1)
