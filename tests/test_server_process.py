@@ -156,3 +156,31 @@ def test_serve_reports_a_taken_port(tmp_path):
         )
     assert out.returncode == 1 and "cannot listen" in out.stderr
     assert not any(tmp_path.iterdir())
+
+
+def test_token_never_reaches_logs_pages_or_run_files(tmp_path):
+    import os
+
+    token = "tok-" + os.urandom(8).hex()
+    runs = tmp_path / "runs"
+    proc, base = start(runs, "--token", token)
+    try:
+        wait_status(base, lambda s: s["state"] == "running")
+        req = urllib.request.Request(
+            base + "/api/friction", data=b'{"value": 0.3}', headers={"Content-Type": "application/json"}
+        )
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(req, timeout=10)
+        assert err.value.code == 401
+        req.add_header("Authorization", f"Bearer {token}")
+        with urllib.request.urlopen(req, timeout=10) as r:
+            assert json.load(r)["applied"]
+        pages = b"".join(get(base, p)[1] for p in ("/", "/app.js", "/api/info", "/api/status", "/docs"))
+        assert token.encode() not in pages
+    finally:
+        code, out = stop(proc)
+    assert code == 0
+    assert token not in out
+    for path in runs.rglob("*"):
+        if path.is_file():
+            assert token.encode() not in path.read_bytes(), path
