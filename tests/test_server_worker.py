@@ -4,6 +4,7 @@ import json
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from learning.config import ExperimentConfig, from_dict
@@ -195,3 +196,36 @@ def test_a_failing_run_is_shown_and_closed_and_the_worker_lives_on(make_worker):
     assert w.is_alive()
     w.submit(NewRun(cfg(duration_s=1.0))).result(10)
     wait_for(lambda: w.status()["state"] == "finished")
+
+
+def test_real_faults_injected_into_physics_and_learner_fail_the_run_cleanly(make_worker):
+    """Not a fake step: a NaN into eq. (1)'s gains, then an exception inside the learner. Each is
+    caught in its control step; the reason reaches the status and events.jsonl; no bad row is
+    written; the worker lives on and a new run starts."""
+    from learning.plots import read_metrics
+
+    w, pub = make_worker()
+    wait_for(lambda: w.status()["sim_time_s"] > 0.5)
+    run_id = w.status()["run_id"]
+    w._trainer.system._gains[0] = float("nan")  # fault injection (a benign race in a test)
+    wait_for(lambda: w.status()["state"] == "failed")
+    st = w.status()
+    assert "non-finite" in st["failure"]
+    events = [json.loads(x) for x in (w.runs_dir / run_id / "events.jsonl").read_text().splitlines()]
+    assert any(e["event"] == "run_failed" and "non-finite" in e["reason"] for e in events)
+    m = read_metrics(w.runs_dir / run_id)
+    assert len(m["t_s"]) > 0 and all(np.isfinite(v).all() for v in m.values())
+
+    w.submit(NewRun(cfg(duration_s=1000.0))).result(10)
+    wait_for(lambda: w.status()["state"] == "running" and w.status()["run_id"] != run_id)
+    second = w.status()["run_id"]
+
+    def broken_learn(*args, **kwargs):
+        raise RuntimeError("injected learner fault")
+
+    w._trainer.agent.learn = broken_learn
+    wait_for(lambda: w.status()["state"] == "failed")
+    assert "injected learner fault" in w.status()["failure"]
+    assert w.is_alive()
+    w.submit(NewRun(cfg(duration_s=1.0))).result(10)
+    wait_for(lambda: w.status()["state"] == "finished" and w.status()["run_id"] not in (run_id, second))
