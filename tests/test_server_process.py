@@ -184,3 +184,29 @@ def test_token_never_reaches_logs_pages_or_run_files(tmp_path):
     for path in runs.rglob("*"):
         if path.is_file():
             assert token.encode() not in path.read_bytes(), path
+
+
+def listening_addresses(port: int) -> set[str]:
+    """Local addresses with a socket listening on ``port`` (from /proc/net/tcp and tcp6)."""
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table) as fh:
+            next(fh)
+            for line in fh:
+                local, state = line.split()[1], line.split()[3]
+                addr, hex_port = local.rsplit(":", 1)
+                if state == "0A" and int(hex_port, 16) == port:  # 0A = LISTEN
+                    found.add(addr)
+    return found
+
+
+def test_default_bind_is_loopback_for_api_and_viser(tmp_path):
+    proc, base = start(tmp_path / "runs", "--no-autostart")
+    try:
+        info = json.loads(get(base, "/api/info")[1])
+        api_port = int(base.rsplit(":", 1)[1])
+        for port in (api_port, info["viser_port"]):
+            addrs = listening_addresses(port)
+            assert addrs == {"0100007F"}, (port, addrs)  # 127.0.0.1 only, no 0.0.0.0 / ::
+    finally:
+        stop(proc)
