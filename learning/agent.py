@@ -194,6 +194,8 @@ class ActorCritic:
         self._phi = np.zeros(self.basis.size)
         self._value = 0.0
         self._policy_s1 = 0.0
+        self._next_features: np.ndarray | None = None
+        self._next_phi = self._phi
         self._common_bounded = False
         self._noise = np.zeros(2)
 
@@ -216,7 +218,8 @@ class ActorCritic:
         Must be followed by :meth:`learn` with this step's outcome.
         """
         cfg = self.cfg
-        self._phi = self.basis(features)
+        # s(t) is usually the s(t+1) that learn() just evaluated: reuse its activations.
+        self._phi = self._next_phi if features is self._next_features else self.basis(features)
         self._value = float(self.critic_weights @ self._phi)
         self._policy_s1 = self.policy_input(features[0])
         b_l, b_r, self._common_bounded = bound_drive(
@@ -244,7 +247,9 @@ class ActorCritic:
         off without bound while the drive sits at the band's edge).
         """
         cfg = self.cfg
-        next_value = float(self.critic_weights @ self.basis(next_features))
+        self._next_features = next_features
+        self._next_phi = self.basis(next_features)
+        next_value = float(self.critic_weights @ self._next_phi)
         delta = reward + cfg.gamma * next_value - self._value  # eq. (2)
         decay = cfg.gamma * cfg.lam
         self.critic_trace *= decay  # eq. (4)

@@ -51,27 +51,18 @@ def _time_physics(cfg: ExperimentConfig, sim_s: float) -> float:
 
 
 def _record_crawl_controls(cfg: ExperimentConfig, sim_s: float) -> np.ndarray:
-    """Motor controls of every physics step of a crawl with symmetric drive 0.5 (closed loop)."""
-    system = CoupledSystem(cfg.system)
-    n_intervals = int(round(sim_s / cfg.system.control_interval_s))
-    per = cfg.system.steps_per_control
-    ctrls = np.empty((n_intervals * per, system.n_joints))
-    step = mujoco.mj_step
-    original = mujoco.mj_step
-    k = 0
+    """Motor controls of every physics step of a crawl with symmetric drive 0.5 (closed loop).
 
-    def recording_step(m, d):  # record what the coupled step wrote, then step
-        nonlocal k
-        ctrls[k] = d.ctrl
-        k += 1
-        original(m, d)
-
-    mujoco.mj_step = recording_step
-    try:
-        for _ in range(n_intervals):
-            system.advance(0.5, 0.5)
-    finally:
-        mujoco.mj_step = step
+    The system is advanced one physics step at a time (a control interval of one timestep), so after
+    each advance ``data.ctrl`` holds exactly the controls that step applied.
+    """
+    one_step = replace(cfg.system, control_interval_s=cfg.system.model.timestep_s)
+    system = CoupledSystem(one_step)
+    n = int(round(sim_s / cfg.system.model.timestep_s))
+    ctrls = np.empty((n, system.n_joints))
+    for k in range(n):
+        system.advance(0.5, 0.5)
+        ctrls[k] = system.data.ctrl
     return ctrls
 
 

@@ -324,13 +324,15 @@ class Trainer:
             self._start_phase()
 
     def _observe(self) -> np.ndarray:
-        """Features s1..s4 (eqs. 13-16) of the current state."""
+        """Features s1..s4 (eqs. 13-16) of the current state. Also keeps the link positions and the
+        body heading they came from, so a step reads the bodies once."""
         s = self.system
-        links = s.link_positions()
+        self._links = s.link_positions()
+        self._heading = feat.body_heading(self._links)
         s3, s4 = feat.motoneuron_sums(s.motoneurons())
         return np.array(
             [
-                feat.heading_error(links, s.target_heading_rad),
+                feat.wrap_angle(self._heading - s.target_heading_rad),  # s1, eq. (13)
                 feat.curvature(s.joint_angles()),
                 s3,
                 s4,
@@ -366,15 +368,14 @@ class Trainer:
         self.step_index += 1
         self._features = next_features
         s = self.system
-        links = s.link_positions()
-        centroid = links.mean(axis=0)
+        centroid = self._links.mean(axis=0)
         rec = StepRecord(
             t_s=self.sim_time_s,
             friction=s.friction,
             target_deg=self.target_deg,
             head_xy=(float(s.data.qpos[0]), float(s.data.qpos[1])),
             centroid_xy=(float(centroid[0]), float(centroid[1])),
-            heading_rad=feat.body_heading(links),
+            heading_rad=self._heading,
             features=next_features,
             u_ln=u_l,
             u_rn=u_r,

@@ -16,9 +16,7 @@ def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
     lines = text.split("\n")
     header = lines[0].strip().split(",")
     body = [line for line in lines[1:-1] if line]  # lines[-1] is "" or an unterminated row
-    data = np.array([[float(v) for v in line.split(",")] for line in body]) if body else None
-    if data is None or data.ndim != 2:
-        data = np.zeros((0, len(header)))
+    data = np.loadtxt(body, delimiter=",", ndmin=2) if body else np.zeros((0, len(header)))
     return {name: data[:, i] for i, name in enumerate(header)}
 
 

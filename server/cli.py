@@ -16,6 +16,7 @@ from learning.config import (
     ExperimentConfig,
     from_dict,
     load_toml,
+    merge,
     parse_schedule,
 )
 
@@ -40,8 +41,8 @@ def build_config(args: argparse.Namespace) -> ExperimentConfig:
     if getattr(args, "initial_heading_deg", None) is not None:
         overrides["initial_heading_deg"] = args.initial_heading_deg
     if getattr(args, "no_learning", False):
-        overrides["learner"] = {**data.get("learner", {}), "learning": False}
-    data = {**data, **overrides}
+        overrides["learner"] = {"learning": False}
+    data = merge(data, overrides)
     return from_dict(ExperimentConfig, data)
 
 

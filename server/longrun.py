@@ -15,7 +15,8 @@ from learning.plots import read_metrics
 from server.bench import _start_server
 
 
-def _rss_mb(pid: int) -> float:
+def rss_mb(pid: int) -> float:
+    """Resident memory of process ``pid`` (MB), from /proc (Linux)."""
     with open(f"/proc/{pid}/status") as fh:
         for line in fh:
             if line.startswith("VmRSS:"):
@@ -51,7 +52,7 @@ def run_long(sample_s: float = 5.0) -> dict:
             while True:
                 st = api.get("/api/status")
                 samples.append(
-                    (round(time.perf_counter() - t0, 1), st["sim_time_s"], round(_rss_mb(proc.pid), 1))
+                    (round(time.perf_counter() - t0, 1), st["sim_time_s"], round(rss_mb(proc.pid), 1))
                 )
                 if st["state"] != "running":
                     break

@@ -141,11 +141,11 @@ def _coupled_step(
     vy = qvel[1]
     along = vx * target_cos + vy * target_sin
     across = -vx * target_sin + vy * target_cos
-    acc[0] += along
-    acc[1] += across
-    acc[2] += abs(across)
-    acc[3] += tau_sq
-    acc[4] += 1.0
+    acc[ACC_HEAD_VX] += along
+    acc[ACC_HEAD_VY] += across
+    acc[ACC_HEAD_ABS_VY] += abs(across)
+    acc[ACC_TAU_SQ] += tau_sq
+    acc[ACC_STEPS] += 1.0
 
 
 @dataclass
@@ -325,8 +325,10 @@ class CoupledSystem:
             step(m, d)
         self.time_s += self.cfg.control_interval_s
         n = acc[ACC_STEPS]
-        result = IntervalResult(acc[0] / n, acc[1] / n, acc[2] / n, acc[3] / n)
-        if not (np.isfinite(acc[:4]).all() and np.isfinite(self._qpos[:3]).all()):
+        result = IntervalResult(
+            acc[ACC_HEAD_VX] / n, acc[ACC_HEAD_VY] / n, acc[ACC_HEAD_ABS_VY] / n, acc[ACC_TAU_SQ] / n
+        )
+        if not (np.isfinite(acc[:ACC_STEPS]).all() and np.isfinite(self._qpos[:3]).all()):
             raise NumericalFault(f"non-finite state at t = {self.time_s:.3f} s")
         warnings = self.data.warning
         for name, index in _GUARDED_WARNINGS:

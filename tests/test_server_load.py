@@ -10,17 +10,11 @@ import urllib.request
 
 from test_server_process import get, post, start, status, stop, wait_status
 
+from server.longrun import rss_mb
+
 LOAD_S = 60.0
 VIEWERS = 10
 REQUESTS_PER_S = 20
-
-
-def rss_mb(pid: int) -> float:
-    with open(f"/proc/{pid}/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    raise AssertionError("no VmRSS")
 
 
 def sim_rate(base: str, window_s: float) -> float:
