@@ -18,7 +18,7 @@ class CriticConfig:
 
     Each feature gets ``n`` centres spread evenly over ``[lo, hi]``; the value is clipped to that range
     first. The grid's normalised activations are the product of per-feature normalised Gaussians (the
-    normalisation of a full grid factorises), so evaluating the 7 x 5 x 5 x 5 units costs one outer
+    normalisation of a full grid factorises), so evaluating the 12 x 5 x 5 x 5 units costs one outer
     product. A constant bias feature lets the critic track the mean reward quickly (a grid unit only
     sees its share of each TD update).
     """
@@ -28,12 +28,15 @@ class CriticConfig:
     Gaussians use the wrapped angular distance, so V is smooth across +-180 deg and has a slope
     toward the target from every heading (a clipped range left V flat beyond its ends)."""
     s2_centres: int = 5
+    """Number of centres for s2."""
     s2_range_rad: tuple[float, float] = (0.0, 3.0)
     """s2 (summed |joint angle|) range."""
     s3_centres: int = 5
+    """Number of centres for s3."""
     s3_range: tuple[float, float] = (0.0, 30.0)
     """s3 (summed left MN output) range."""
     s4_centres: int = 5
+    """Number of centres for s4."""
     s4_range: tuple[float, float] = (0.0, 30.0)
     """s4 (summed right MN output) range."""
     width: float = 1.0

@@ -1,20 +1,42 @@
-"""Experiment configuration: frozen dataclasses, loaded and validated from TOML or dicts.
+"""Experiment configuration: frozen dataclasses, validated by pydantic from TOML, JSON or flags.
 
-Validation (types, finiteness, ranges, unknown keys) happens before any simulation starts; errors name
-the offending field, e.g. ``learner.sigma: must be positive``.
+There is one validator, :func:`from_dict`. pydantic checks what the dataclasses' annotations say:
+types (no strings or booleans where a number goes, no floats where an integer goes), finite numbers,
+pair lengths, tables where a nested config goes, and unknown keys. The dataclasses keep their own
+invariants (ranges, consistency between fields) in ``__post_init__``, so a config built in code
+is checked too. Every failure becomes one :class:`ConfigError` naming the field, e.g.
+``learner.sigma: out of range: -0.1`` or ``unknown key(s): learner.sigmaa``.
+
+The same fields give the command line's flags (:func:`config_fields`, used by ``server/cli.py``)
+and the API's new-run body (:func:`patch_model`, used by ``server/api.py``); the field docstrings
+become their help texts. The friction range, which the config, the trainer and the API each need,
+is :data:`Friction`, checked by :func:`check_friction`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 import math
-import re
 import tomllib
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictInt,
+    StrictStr,
+    TypeAdapter,
+    ValidationError,
+    create_model,
+)
 
 from learning.agent import CriticConfig, LearnerConfig
 from sim.coupled import CoupledConfig, MuscleConfig
@@ -24,9 +46,50 @@ from sim.model import SnakeModelConfig
 MAX_FRICTION = 10.0
 """Largest accepted friction coefficient (a rubber wheel on concrete is about 1)."""
 
+Friction = Annotated[
+    float,
+    Field(
+        strict=True,
+        gt=0,
+        le=MAX_FRICTION,
+        allow_inf_nan=False,
+        description=f"Coulomb friction coefficient of wheels on floor, 0 < friction <= {MAX_FRICTION:g}",
+    ),
+]
+"""The accepted friction coefficients: a finite number in (0, MAX_FRICTION]. The one definition of the
+range: the config's schedules, the trainer's friction requests and the API's friction body use it."""
+
+_FRICTION = TypeAdapter(Friction)
+
 
 class ConfigError(ValueError):
-    """A configuration value is missing, of the wrong type, out of range, or unknown."""
+    """A configuration value is missing, of the wrong type, out of range, or unknown.
+
+    ``errors`` holds one (field path, message) pair per problem; ``str()`` joins them as
+    ``path: message``.
+    """
+
+    def __init__(self, message: str, errors: list[tuple[str, str]] | None = None) -> None:
+        super().__init__(message)
+        self.errors = errors if errors is not None else [_split_message(message)]
+
+
+def _split_message(message: str) -> tuple[str, str]:
+    """("learner.sigma", "out of range") from "learner.sigma: out of range"; ("", message) if the
+    message names no field."""
+    head, sep, rest = message.partition(": ")
+    if sep and head and " " not in head:
+        return head, rest
+    return "", message
+
+
+def check_friction(value: Any) -> float:
+    """``value`` as a float if it is an accepted friction coefficient (see :data:`Friction`), else
+    :class:`ConfigError`."""
+    try:
+        return _FRICTION.validate_python(value)
+    except ValidationError:
+        raise ConfigError(f"friction must be in (0, {MAX_FRICTION}], got {value!r}") from None
 
 
 @dataclass(frozen=True)
@@ -34,22 +97,24 @@ class ExperimentConfig:
     """One continuing training run (paper Sec. 4)."""
 
     duration_s: float = 3000.0
-    """Simulated time of the run."""
+    """Simulated time of the run (s)."""
     seed: int = 0
     """Seed of the run's single random generator (exploration noise)."""
     friction_schedule: tuple[tuple[float, float], ...] = ((0.0, 1.0), (1000.0, 0.1))
     """(time s, friction) pairs, applied at the first control step at or after each time; the paper's
-    1.0 for 0-1000 s, then 0.1."""
+    1.0 for 0-1000 s, then 0.1. As text: "0:1.0,1000:0.1"."""
     target_heading_deg: float = 0.0
     """Target direction, degrees counter-clockwise from +x (paper: +x)."""
     initial_heading_deg: float | None = None
-    """Heading of the straight body at t = 0; None means along the target (paper)."""
+    """Heading of the straight body at t = 0 (deg); None means along the target (paper)."""
     target_schedule: tuple[tuple[float, float], ...] = ()
     """Optional (time s, target heading deg) changes during the run (re-targeting experiments)."""
     log_every: int = 1
     """Write one metrics.csv row every this many control steps."""
     system: CoupledConfig = field(default_factory=CoupledConfig)
+    """The CPG-coupled robot."""
     learner: LearnerConfig = field(default_factory=LearnerConfig)
+    """The actor-critic."""
 
     def __post_init__(self) -> None:
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
@@ -58,9 +123,9 @@ class ExperimentConfig:
             raise ConfigError(f"seed: must be >= 0, got {self.seed}")
         if not self.friction_schedule:
             raise ConfigError("friction_schedule: needs at least one (time, friction) entry")
-        for name, sched, check in (
-            ("friction_schedule", self.friction_schedule, _check_friction),
-            ("target_schedule", self.target_schedule, _check_finite_angle),
+        for name, sched in (
+            ("friction_schedule", self.friction_schedule),
+            ("target_schedule", self.target_schedule),
         ):
             last = -math.inf
             for i, entry in enumerate(sched):
@@ -72,9 +137,13 @@ class ExperimentConfig:
                 if t <= last:
                     raise ConfigError(f"{name}[{i}]: times must increase strictly, got {t} after {last}")
                 last = t
-                msg = check(v)
-                if msg:
-                    raise ConfigError(f"{name}[{i}]: {msg}")
+                if name == "friction_schedule":
+                    try:
+                        check_friction(v)
+                    except ConfigError as exc:
+                        raise ConfigError(f"{name}[{i}]: {exc}") from None
+                elif not math.isfinite(v):
+                    raise ConfigError(f"{name}[{i}]: angle must be finite, got {v!r}")
         if self.friction_schedule[0][0] != 0.0:
             raise ConfigError("friction_schedule: the first entry must be at time 0")
         for name in ("target_heading_deg", "initial_heading_deg"):
@@ -90,18 +159,24 @@ class ExperimentConfig:
         return self.target_heading_deg if self.initial_heading_deg is None else self.initial_heading_deg
 
 
-def _check_friction(value: float) -> str | None:
-    if not (isinstance(value, int | float) and math.isfinite(value)):
-        return f"friction must be a finite number, got {value!r}"
-    if not (0 < value <= MAX_FRICTION):
-        return f"friction must be in (0, {MAX_FRICTION}], got {value!r}"
-    return None
+CONFIG_CLASSES = (
+    ExperimentConfig,
+    CoupledConfig,
+    SnakeModelConfig,
+    CPGConfig,
+    MuscleConfig,
+    LearnerConfig,
+    CriticConfig,
+)
+"""Every dataclass of the configuration tree."""
 
+# How pydantic validates each of them (a plain dict: sim/ and the learner's module need not import
+# pydantic for it). Field docstrings become schema descriptions.
+for _cls in CONFIG_CLASSES:
+    _cls.__pydantic_config__ = {"extra": "forbid", "allow_inf_nan": False, "use_attribute_docstrings": True}
 
-def _check_finite_angle(value: float) -> str | None:
-    if not math.isfinite(value):
-        return f"angle must be finite, got {value!r}"
-    return None
+SCHEDULE_FIELDS = ("friction_schedule", "target_schedule")
+"""Fields that may also be given as text, "time:value,time:value"."""
 
 
 def parse_schedule(text: str, what: str = "friction_schedule") -> tuple[tuple[float, float], ...]:
@@ -120,74 +195,78 @@ def parse_schedule(text: str, what: str = "friction_schedule") -> tuple[tuple[fl
     return tuple(entries)
 
 
-# ------------------------------------------------------------------ dict <-> dataclass
-_NESTED: dict[type, dict[str, type]] = {
-    ExperimentConfig: {"system": CoupledConfig, "learner": LearnerConfig},
-    CoupledConfig: {"model": SnakeModelConfig, "cpg": CPGConfig, "muscle": MuscleConfig},
-    LearnerConfig: {"critic": CriticConfig},
-}
+# ------------------------------------------------------------------ the validator
+@functools.cache
+def _adapter(cls: type) -> TypeAdapter:
+    return TypeAdapter(cls)
 
 
-def _coerce(value: Any, annotation: Any, path: str) -> Any:
-    """Check ``value`` against a field annotation (float, int, bool, tuples, optionals)."""
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType):
-        args = typing.get_args(annotation)
-        if value is None and type(None) in args:
-            return None
-        inner = [a for a in args if a is not type(None)]
-        return _coerce(value, inner[0], path)
-    if annotation is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{path}: must be true or false, got {value!r}")
-        return value
-    if annotation is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{path}: must be an integer, got {value!r}")
-        return value
-    if annotation is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{path}: must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ConfigError(f"{path}: must be finite, got {value!r}")
-        return float(value)
-    if origin is tuple:
-        args = typing.get_args(annotation)
-        if not isinstance(value, list | tuple):
-            raise ConfigError(f"{path}: must be a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(v, args[0], f"{path}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ConfigError(f"{path}: must have {len(args)} entries, got {len(value)}")
-        return tuple(_coerce(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
-    return value
+def _loc_text(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
 
 
-def from_dict(cls: type, data: dict[str, Any], path: str = "") -> Any:
-    """Build the dataclass ``cls`` from a (possibly partial) nested dict, validating every value."""
+def _messages(exc: ValidationError) -> list[tuple[str, str]]:
+    """(field path, message) for each of pydantic's errors, in this project's wording."""
+    out = []
+    for err in exc.errors():
+        path = _loc_text(err["loc"])
+        kind = err["type"]
+        if kind == "value_error":
+            # A dataclass's own check ("sigma: out of range: -1.0") raised in __post_init__: its
+            # message names the field inside the table at ``path``.
+            inner, message = _split_message(str(err["ctx"]["error"]))
+            if inner:
+                path = f"{path}.{inner}" if path else inner
+            out.append((path, message))
+        elif kind == "unexpected_keyword_argument":
+            out.append((path, "unknown key"))
+        elif kind in ("dataclass_type", "dataclass_exact_type"):
+            out.append((path, f"must be a table, got {err['input']!r}"))
+        else:
+            message = err["msg"][:1].lower() + err["msg"][1:]
+            out.append((path, f"{message}, got {err['input']!r}"))
+    return out
+
+
+def _error(errors: list[tuple[str, str]]) -> ConfigError:
+    unknown = [path for path, message in errors if message == "unknown key"]
+    parts = [f"unknown key(s): {', '.join(unknown)}"] if unknown else []
+    parts += [
+        f"{path}: {message}" if path else message for path, message in errors if message != "unknown key"
+    ]
+    return ConfigError("; ".join(parts), errors)
+
+
+def from_dict(cls: type, data: Any, path: str = "") -> Any:
+    """Build the config dataclass ``cls`` from a (possibly partial) nested dict, validating every
+    value (see the module docstring). ``friction_schedule`` and ``target_schedule`` may be text.
+
+    Raises :class:`ConfigError` naming the field.
+    """
     if not isinstance(data, dict):
         raise ConfigError(f"{path or 'config'}: must be a table, got {data!r}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    hints = typing.get_type_hints(cls)
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        where = f"{path}." if path else ""
-        raise ConfigError(f"unknown key(s): {', '.join(where + k for k in unknown)}")
-    kwargs = {}
-    for name, value in data.items():
-        full = f"{path}.{name}" if path else name
-        sub = _NESTED.get(cls, {}).get(name)
-        kwargs[name] = from_dict(sub, value, full) if sub else _coerce(value, hints[name], full)
+    data = dict(data)
+    if cls is ExperimentConfig:
+        for name in SCHEDULE_FIELDS:
+            if isinstance(data.get(name), str):
+                data[name] = parse_schedule(data[name], name)
     try:
-        return cls(**kwargs)
-    except ConfigError:
-        raise
-    except ValueError as exc:
-        msg = str(exc)
+        # JSON mode is strict about types yet takes lists for tuples and tables for dataclasses.
+        text = json.dumps(data)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{path or 'config'}: holds a value that is not a number, text, list or table ({exc})"
+        ) from None
+    try:
+        return _adapter(cls).validate_json(text, strict=True)
+    except ValidationError as exc:
+        errors = _messages(exc)
         if path:
-            # "sigma: out of range" from a nested dataclass becomes "learner.sigma: out of range".
-            msg = f"{path}.{msg}" if re.match(r"^\w+:", msg) else f"{path}: {msg}"
-        raise ConfigError(msg) from None
+            errors = [(f"{path}.{p}" if p else path, m) for p, m in errors]
+        raise _error(errors) from None
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:
@@ -215,3 +294,108 @@ def merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
         else:
             out[key] = value
     return out
+
+
+def nest(flat: dict[str, Any]) -> dict[str, Any]:
+    """{"learner.sigma": 0.1} -> {"learner": {"sigma": 0.1}}."""
+    out: dict[str, Any] = {}
+    for dotted, value in flat.items():
+        *tables, name = dotted.split(".")
+        node = out
+        for table in tables:
+            node = node.setdefault(table, {})
+        node[name] = value
+    return out
+
+
+# ------------------------------------------------------------------ the fields, for flags and bodies
+@dataclass(frozen=True)
+class ConfigField:
+    """One leaf field of the configuration tree."""
+
+    path: str
+    """Dotted name, e.g. ``learner.sigma`` (as in TOML tables and experiment grids)."""
+    annotation: Any
+    """The field's type annotation, e.g. ``float`` or ``tuple[float, float]``."""
+    default: Any
+    doc: str
+    """The field's docstring (empty if it has none)."""
+    table: str
+    """Dotted name of the table holding it ("" for the top level)."""
+
+
+@functools.cache
+def field_docs(cls: type) -> dict[str, str]:
+    """Field name -> docstring of the config dataclass ``cls`` (as pydantic reads them)."""
+    schema = _adapter(cls).json_schema()
+    return {name: prop.get("description", "") for name, prop in schema.get("properties", {}).items()}
+
+
+def config_fields(cls: type = ExperimentConfig, table: str = "") -> list[ConfigField]:
+    """Every leaf field of the configuration tree under ``cls``, depth first, in declaration order."""
+    hints = typing.get_type_hints(cls)
+    docs = field_docs(cls)
+    out: list[ConfigField] = []
+    for f in dataclasses.fields(cls):
+        path = f"{table}.{f.name}" if table else f.name
+        annotation = hints[f.name]
+        if dataclasses.is_dataclass(annotation):
+            out.extend(config_fields(annotation, path))
+            continue
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        out.append(ConfigField(path, annotation, default, " ".join(docs.get(f.name, "").split()), table))
+    return out
+
+
+def is_schedule(annotation: Any) -> bool:
+    """Whether ``annotation`` is a schedule's, a tuple of (time, value) pairs."""
+    return annotation == tuple[tuple[float, float], ...]
+
+
+_STRICT_SCALARS = {
+    bool: StrictBool,
+    int: StrictInt,
+    str: StrictStr,
+    float: Annotated[float, Field(strict=True)],
+}
+
+
+def _strict(annotation: Any) -> Any:
+    """``annotation`` with every scalar made strict (a request body's "3" is not the number 3)."""
+    if annotation in _STRICT_SCALARS:
+        return _STRICT_SCALARS[annotation]
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is tuple:
+        return tuple[tuple(a if a is Ellipsis else _strict(a) for a in args)]
+    if origin in (typing.Union, types.UnionType):
+        return typing.Union[tuple(_strict(a) for a in args)]  # noqa: UP007 - built from a tuple
+    return annotation
+
+
+@functools.cache
+def patch_model(cls: type = ExperimentConfig) -> type[BaseModel]:
+    """A pydantic model of a partial ``cls``: every field optional, nested tables partial too.
+
+    It documents (in OpenAPI) and type-checks a request that overrides some fields;
+    ``model_dump(exclude_unset=True)`` gives the overrides for :func:`merge`, and :func:`from_dict`
+    then checks the whole config.
+    """
+    hints = typing.get_type_hints(cls)
+    docs = field_docs(cls)
+    fields: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        annotation = hints[f.name]
+        if dataclasses.is_dataclass(annotation):
+            kind: Any = patch_model(annotation)
+        else:
+            kind = _strict(annotation)
+            if is_schedule(annotation):
+                kind = kind | Annotated[str, Field(strict=True, max_length=2000)]
+        fields[f.name] = (kind | None, Field(None, description=docs.get(f.name) or None))
+    return create_model(
+        f"{cls.__name__}Patch",
+        __config__=ConfigDict(extra="forbid", allow_inf_nan=False),
+        __doc__=f"Fields of {cls.__name__} to override; any left out keep the server's values.",
+        **fields,
+    )

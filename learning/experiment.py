@@ -1,82 +1,40 @@
-"""The experiment runner: one continuing training run with a friction schedule, logged to a run folder.
+"""The experiment runner: one continuing training run with a friction schedule, stepped control
+interval by control interval.
 
 A :class:`Trainer` owns one coupled system, one learner and one seeded random generator. ``step()``
 advances one control interval (act, simulate, reward, learn, log). Headless training calls it in a
 loop (:func:`run_experiment`); the dashboard's worker thread calls it too, applying user interventions
-(friction changes) between steps.
-
-Run folder ``DIR/<run_id>/``:
-
-* ``config.json``: the resolved config, seed, package versions (written first);
-* ``metrics.csv``: one row per control step (``log_every``), flushed about every 0.5 s of wall time;
-* ``events.jsonl``: run start, friction and target changes, interventions, failure, end (flushed
-  per event);
-* ``summary.json``: written at the end (see :meth:`Trainer.summary`);
-* ``weights.png``, ``trajectory.png``: the paper's Figs. 5 and 6 (unless plots are disabled).
+(friction changes) between steps. What a run writes is in :mod:`learning.run_folder`; its per-phase
+statistics in :mod:`learning.phases`.
 """
 
 from __future__ import annotations
 
-import collections
-import json
+import logging
 import math
-import os
-import platform
 import time
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from learning import features as feat
+from learning import phases
 from learning.agent import ActorCritic
-from learning.config import MAX_FRICTION, ExperimentConfig, to_dict
+from learning.config import ExperimentConfig, check_friction, to_dict
+from learning.phases import PhaseStats
+from learning.run_folder import (  # noqa: F401 - METRIC_COLUMNS: its home before run_folder existed
+    METRIC_COLUMNS,
+    RunFolder,
+    new_run_id,
+    package_versions,
+)
+from learning.states import RunState
 from sim.coupled import CoupledSystem, NumericalFault
 
-METRIC_COLUMNS = (
-    "t_s",
-    "friction",
-    "target_deg",
-    "head_x_m",
-    "head_y_m",
-    "centroid_x_m",
-    "centroid_y_m",
-    "heading_rad",
-    "s1_rad",
-    "s2_rad",
-    "s3",
-    "s4",
-    "u_ln",
-    "u_rn",
-    "reward",
-    "td_error",
-    "value",
-    "w1",
-    "w2",
-    "w3",
-)
-"""Columns of metrics.csv. t_s is the sim time at the end of the control step; heading_rad the body's
-heading (counter-clockwise from +x); s1..s4 the features eqs. (13)-(16) at that time; u_ln, u_rn the
-drives applied during the step; reward eq. (9) and td_error eq. (2) of the step; w1..w3 after it."""
-
-STATS_WINDOW_S = 200.0
-"""Phase statistics in summary.json are over each phase's last 200 s."""
-FLUSH_INTERVAL_S = 0.5
-"""metrics.csv is flushed to disk at least this often (wall time)."""
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of the packages that decide the numbers."""
-    out = {"python": platform.python_version()}
-    for name in ("snakecpg", "mujoco", "numpy", "numba"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "unknown"
-    return out
+log = logging.getLogger("snakecpg")
 
 
 def _peak_rss_mb() -> float | None:
@@ -87,12 +45,6 @@ def _peak_rss_mb() -> float | None:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
     except (ImportError, OSError):
         return None
-
-
-def new_run_id(seed: int) -> str:
-    """A sortable, unique run id: UTC time, seed, and 4 random hex digits (not from the run's RNG)."""
-    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    return f"{stamp}-s{seed}-{os.urandom(2).hex()}"
 
 
 @dataclass
@@ -114,6 +66,7 @@ class StepRecord:
     weights: np.ndarray
 
     def row(self) -> list[float]:
+        """The values of :data:`~learning.run_folder.METRIC_COLUMNS`, in that order."""
         s = self.features
         w = self.weights
         return [
@@ -140,51 +93,16 @@ class StepRecord:
         ]
 
 
-class _Phase:
-    """Running statistics of one phase (constant friction and target) over its last 200 s."""
+class BodyPose(NamedTuple):
+    """Where the robot is and what its CPG does, for drawing it (copies)."""
 
-    def __init__(self, start_s: float, friction: float, target_deg: float, maxlen: int) -> None:
-        self.start_s = start_s
-        self.friction = friction
-        self.target_deg = target_deg
-        self.window: collections.deque = collections.deque(maxlen=maxlen)
-        self.end_s = start_s
-        self.final_weights = [0.0, 0.0, 0.0]
-        self._frozen: dict[str, Any] | None = None
-
-    def freeze(self) -> None:
-        """The phase has ended: keep its summary, drop the window (memory stays flat)."""
-        self._frozen = self.summary()
-        self.window = collections.deque(maxlen=1)
-
-    def add(self, t_s: float, abs_err: float, along_m: float, reward: float, weights) -> None:
-        self.window.append((t_s, abs_err, along_m, reward))
-        self.end_s = t_s
-        self.final_weights = [float(w) for w in weights]
-
-    def summary(self) -> dict[str, Any]:
-        if self._frozen is not None:
-            return self._frozen
-        rows = np.array(self.window) if self.window else np.zeros((0, 4))
-        out: dict[str, Any] = {
-            "start_s": round(self.start_s, 6),
-            "end_s": round(self.end_s, 6),
-            "friction": self.friction,
-            "target_heading_deg": self.target_deg,
-            "final_weights": self.final_weights,
-        }
-        if len(rows) >= 2:
-            span = rows[-1, 0] - rows[0, 0]
-            out["heading_error_deg_last200"] = float(np.degrees(rows[:, 1].mean()))
-            out["forward_speed_mps_last200"] = float((rows[-1, 2] - rows[0, 2]) / span) if span > 0 else 0.0
-            out["mean_reward_last200"] = float(rows[:, 3].mean())
-            out["stats_window_s"] = float(span)
-        else:
-            out["heading_error_deg_last200"] = None
-            out["forward_speed_mps_last200"] = None
-            out["mean_reward_last200"] = None
-            out["stats_window_s"] = 0.0
-        return out
+    positions: np.ndarray
+    """World positions (n_links + 2 n_links, 3) m: the link bodies (each at its front joint), then the
+    wheels (left, right per link)."""
+    wxyzs: np.ndarray
+    """Orientations of the same bodies, quaternions w, x, y, z (n, 4)."""
+    motoneurons: np.ndarray
+    """MN outputs (n_segments, 2): column 0 left, column 1 right."""
 
 
 class Trainer:
@@ -206,7 +124,7 @@ class Trainer:
         self.dt_s = cfg.system.control_interval_s
         self.n_steps_total = int(round(cfg.duration_s / self.dt_s))
         self.step_index = 0
-        self.state = "running"
+        self.state = RunState.RUNNING
         self.failure: str | None = None
         self.target_deg = cfg.target_heading_deg
         self.system.reset(
@@ -221,80 +139,92 @@ class Trainer:
             key=lambda e: e[0],
         )
         self._schedule_pos = 0
-        self._window_len = int(round(STATS_WINDOW_S / self.dt_s))
-        self.phases: list[_Phase] = [_Phase(0.0, self.system.friction, self.target_deg, self._window_len)]
+        self._window_len = int(round(phases.STATS_WINDOW_S / self.dt_s))
+        self.phases: list[PhaseStats] = [
+            PhaseStats(0.0, self.system.friction, self.target_deg, self._window_len)
+        ]
         self._features = self._observe()
         self.last: StepRecord | None = None
         self.wall_start = time.perf_counter()
         self.wall_time_s = 0.0
         self._closed = False
-        self.run_dir: Path | None = None
-        self._metrics = None
-        self._rows: list[str] = []
-        self._events = None
+        self.folder: RunFolder | None = None
         if runs_dir is not None:
-            self._open_run_dir(Path(runs_dir))
+            self.folder = RunFolder(Path(runs_dir), self.run_id, self._config_doc())
+            self.log_event(
+                "run_started",
+                seed=self.cfg.seed,
+                friction=self.system.friction,
+                target_heading_deg=self.target_deg,
+                initial_heading_deg=self.cfg.initial_heading,
+            )
 
-    # ------------------------------------------------------------ files
-    def _open_run_dir(self, runs_dir: Path) -> None:
-        self.run_dir = runs_dir / self.run_id
-        self.run_dir.mkdir(parents=True, exist_ok=False)
-        config_doc = {
+    def _config_doc(self) -> dict[str, Any]:
+        return {
             "run_id": self.run_id,
             "seed": self.cfg.seed,
             "config": to_dict(self.cfg),
             "versions": package_versions(),
             "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         }
-        (self.run_dir / "config.json").write_text(json.dumps(config_doc, indent=2) + "\n")
-        # Unbuffered binary file: rows are collected as whole lines and written in one call per
-        # flush, so the file only ever ends at a line boundary (a kill cannot tear a row).
-        self._metrics = open(self.run_dir / "metrics.csv", "wb", buffering=0)
-        self._metrics.write((",".join(METRIC_COLUMNS) + "\n").encode())
-        self._last_flush = time.perf_counter()
-        self._events = open(self.run_dir / "events.jsonl", "w")
-        self.log_event(
-            "run_started",
-            seed=self.cfg.seed,
-            friction=self.system.friction,
-            target_heading_deg=self.target_deg,
-            initial_heading_deg=self.cfg.initial_heading,
-        )
+
+    # ------------------------------------------------------------ files
+    @property
+    def run_dir(self) -> Path | None:
+        """The run folder, or None for a run that writes nothing."""
+        return self.folder.path if self.folder is not None else None
 
     def flush(self) -> None:
-        """Write the metrics rows collected since the last flush (whole lines, one write call)."""
-        if self._metrics is not None and self._rows:
-            self._metrics.write(("\n".join(self._rows) + "\n").encode())
-            self._rows.clear()
+        """Write the metrics rows collected since the last flush."""
+        if self.folder is not None:
+            self.folder.flush()
 
     def log_event(self, kind: str, **fields: Any) -> None:
         """Append an event (with the current sim time) to events.jsonl and flush it."""
-        if self._events is None:
-            return
-        doc = {"t_s": round(self.step_index * self.dt_s, 6), "event": kind, **fields}
-        self._events.write(json.dumps(doc) + "\n")
-        self._events.flush()
+        if self.folder is not None:
+            self.folder.event(self.sim_time_s, kind, **fields)
 
-    # ------------------------------------------------------------ control
+    # ------------------------------------------------------------ what the run is doing
     @property
     def sim_time_s(self) -> float:
         return self.step_index * self.dt_s
 
     @property
     def finished(self) -> bool:
-        return self.state != "running"
+        """True once the run is no longer running (finished, failed, stopped or interrupted)."""
+        return self.state != RunState.RUNNING
 
+    @property
+    def friction(self) -> float:
+        """The wheel-floor friction coefficient now."""
+        return self.system.friction
+
+    @property
+    def weights(self) -> np.ndarray:
+        """The actor's weights (w1, w2, w3) now (a copy)."""
+        return self.agent.weights.copy()
+
+    def pose(self) -> BodyPose:
+        """The bodies' poses and the motoneuron outputs now."""
+        positions, wxyzs = self.system.body_poses()
+        return BodyPose(positions, wxyzs, self.system.motoneurons())
+
+    def motoneurons(self) -> np.ndarray:
+        """MN outputs now (n_segments, 2): column 0 left, column 1 right."""
+        return self.system.motoneurons()
+
+    # ------------------------------------------------------------ control
     def request_friction(self, mu: float, source: str = "user") -> float:
-        """Ask for friction ``mu`` from the next control step on; return the sim time it applies at."""
-        mu = float(mu)
-        if not (math.isfinite(mu) and 0 < mu <= MAX_FRICTION):
-            raise ValueError(f"friction must be in (0, {MAX_FRICTION}], got {mu!r}")
-        self._pending_friction.append((mu, source))
+        """Ask for friction ``mu`` from the next control step on; return the sim time it applies at.
+        Raises :class:`~learning.config.ConfigError` (a ValueError) outside the accepted range."""
+        self._pending_friction.append((check_friction(mu), source))
         return self.sim_time_s
 
     def _start_phase(self) -> None:
         self.phases[-1].freeze()
-        self.phases.append(_Phase(self.sim_time_s, self.system.friction, self.target_deg, self._window_len))
+        self.phases.append(
+            PhaseStats(self.sim_time_s, self.system.friction, self.target_deg, self._window_len)
+        )
 
     def _apply_events(self) -> None:
         changed = False
@@ -332,7 +262,7 @@ class Trainer:
         s3, s4 = feat.motoneuron_sums(s.motoneurons())
         return np.array(
             [
-                feat.wrap_angle(self._heading - s.target_heading_rad),  # s1, eq. (13)
+                feat.heading_error(self._heading, s.target_heading_rad),  # s1, eq. (13)
                 feat.curvature(s.joint_angles()),
                 s3,
                 s4,
@@ -341,7 +271,7 @@ class Trainer:
 
     def step(self) -> StepRecord:
         """Advance one control interval: act, simulate, reward eq. (9), learn eqs. (2)-(8), log."""
-        if self.state != "running":
+        if self.state != RunState.RUNNING:
             raise RuntimeError(f"run is {self.state}")
         self._apply_events()
         agent = self.agent
@@ -388,21 +318,21 @@ class Trainer:
         tr = math.radians(self.target_deg)
         along = centroid[0] * math.cos(tr) + centroid[1] * math.sin(tr)
         self.phases[-1].add(rec.t_s, abs(next_features[0]), along, r, agent.weights)
-        if self._metrics is not None and self.step_index % self.cfg.log_every == 0:
-            self._rows.append(",".join(f"{v:.9g}" for v in rec.row()))
-            now = time.perf_counter()
-            if now - self._last_flush >= FLUSH_INTERVAL_S:
-                self.flush()
-                self._last_flush = now
+        if self.folder is not None and self.step_index % self.cfg.log_every == 0:
+            self.folder.add_row(rec.row())
         if self.step_index >= self.n_steps_total:
-            self.state = "finished"
+            self.state = RunState.FINISHED
         return rec
 
     def fail(self, reason: str) -> None:
-        """Mark the run failed (the reason goes to events.jsonl and summary.json)."""
-        self.state = "failed"
+        """Mark the run failed; the reason goes to events.jsonl and summary.json. Never raises: a run
+        that cannot even log its failure (a full disk) is still marked failed."""
+        self.state = RunState.FAILED
         self.failure = reason
-        self.log_event("run_failed", reason=reason)
+        try:
+            self.log_event("run_failed", reason=reason)
+        except (OSError, ValueError):
+            log.exception("run %s: could not log its failure", self.run_id)
 
     # ------------------------------------------------------------ ending
     def summary(self) -> dict[str, Any]:
@@ -420,25 +350,23 @@ class Trainer:
             "phases": [p.summary() for p in self.phases if p.end_s > p.start_s],
         }
 
-    def close(self, state: str | None = None) -> dict[str, Any]:
-        """Finish the run's files: flush logs, write summary.json and the plots. Idempotent."""
+    def close(self, state: RunState | str | None = None) -> dict[str, Any]:
+        """Finish the run's files: flush logs, write summary.json and the plots. A run still running
+        ends in ``state`` (e.g. stopped). Idempotent."""
         if self._closed:
             return self.summary()
         self._closed = True
         self.wall_time_s = time.perf_counter() - self.wall_start
-        if state is not None and self.state == "running":
-            self.state = state
+        if state is not None and self.state == RunState.RUNNING:
+            self.state = RunState(state)
         summary = self.summary()
-        if self.run_dir is not None:
-            self.flush()
-            self._metrics.close()
+        if self.folder is not None:
             self.log_event("run_ended", state=self.state, sim_time_s=summary["sim_time_s"])
-            self._events.close()
-            (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+            self.folder.close(summary)
             if self.plots:
                 from learning.plots import write_plots
 
-                write_plots(self.run_dir)
+                write_plots(self.folder.path)
         return summary
 
 
@@ -472,7 +400,7 @@ def run_experiment(
     except NumericalFault:
         pass
     except KeyboardInterrupt:
-        trainer.close(state="interrupted")
+        trainer.close(state=RunState.INTERRUPTED)
         raise
     finally:
         if bar is not None:

@@ -24,12 +24,11 @@ def body_heading(link_xy: np.ndarray) -> float:
     return math.atan2(dy, dx)
 
 
-def heading_error(link_xy: np.ndarray, target_heading_rad: float) -> float:
-    """s1, eq. (13): the body's heading minus the target direction, wrapped to (-pi, pi] (rad).
-
-    Positive when the snake points to the left of (counter-clockwise from) the target direction.
-    """
-    return wrap_angle(body_heading(link_xy) - target_heading_rad)
+def heading_error(heading_rad: float, target_heading_rad: float) -> float:
+    """s1, eq. (13): the body's heading (:func:`body_heading`) minus the target direction, wrapped
+    to (-pi, pi] (rad). Positive when the snake points to the left of (counter-clockwise from) the
+    target direction."""
+    return wrap_angle(heading_rad - target_heading_rad)
 
 
 def curvature(joint_angles_rad: np.ndarray) -> float:

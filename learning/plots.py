@@ -3,35 +3,11 @@ trajectory), read back from metrics.csv and events.jsonl so nothing is held in m
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-
-def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
-    """metrics.csv as a dict of column arrays. A last line without its newline (a run killed while
-    writing, which this project's writer avoids but other tools may not) is ignored."""
-    text = (Path(run_dir) / "metrics.csv").read_text()
-    lines = text.split("\n")
-    header = lines[0].strip().split(",")
-    body = [line for line in lines[1:-1] if line]  # lines[-1] is "" or an unterminated row
-    data = np.loadtxt(body, delimiter=",", ndmin=2) if body else np.zeros((0, len(header)))
-    return {name: data[:, i] for i, name in enumerate(header)}
-
-
-def read_events(run_dir: Path) -> list[dict]:
-    """events.jsonl as a list of dicts (a torn last line, after a crash, is skipped)."""
-    out = []
-    path = Path(run_dir) / "events.jsonl"
-    if not path.exists():
-        return out
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return out
+from learning.run_folder import read_events, read_metrics  # noqa: F401 - also imported from here
 
 
 def write_plots(run_dir: Path) -> list[Path]:

@@ -14,7 +14,7 @@ from typing import Any
 
 from learning.config import ConfigError, ExperimentConfig, from_dict
 from learning.experiment import Trainer
-from learning.plots import read_events, read_metrics
+from learning.run_folder import read_events, read_metrics
 
 
 def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, list[tuple[float, float, str]], float]:

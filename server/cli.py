@@ -13,37 +13,31 @@ import sys
 
 from learning.config import (
     ConfigError,
+    ConfigField,
     ExperimentConfig,
+    config_fields,
     from_dict,
+    is_schedule,
     load_toml,
     merge,
-    parse_schedule,
+    nest,
 )
 
 DEFAULT_RUNS_DIR = "runs"
+CONFIG_DEST = "config:"
+"""Prefix of the argparse destinations that hold config fields (``config:learner.sigma``)."""
+FLAG_ALIASES = {"duration_s": ("--duration",)}
+"""Older flag names kept next to the generated ones (users' scripts call them)."""
 
 
 def build_config(args: argparse.Namespace) -> ExperimentConfig:
-    """The config from ``--config FILE.toml`` (if any) with the command-line overrides applied.
+    """The config from ``--config FILE.toml`` (if any) with the command line's field flags applied.
 
     Raises :class:`ConfigError` naming the bad field, before any simulation starts.
     """
     data = load_toml(args.config) if getattr(args, "config", None) else {}
-    overrides: dict = {}
-    if getattr(args, "duration", None) is not None:
-        overrides["duration_s"] = args.duration
-    if getattr(args, "seed", None) is not None:
-        overrides["seed"] = args.seed
-    if getattr(args, "friction_schedule", None) is not None:
-        overrides["friction_schedule"] = [list(e) for e in parse_schedule(args.friction_schedule)]
-    if getattr(args, "target_heading_deg", None) is not None:
-        overrides["target_heading_deg"] = args.target_heading_deg
-    if getattr(args, "initial_heading_deg", None) is not None:
-        overrides["initial_heading_deg"] = args.initial_heading_deg
-    if getattr(args, "no_learning", False):
-        overrides["learner"] = {"learning": False}
-    data = merge(data, overrides)
-    return from_dict(ExperimentConfig, data)
+    flags = {k[len(CONFIG_DEST) :]: v for k, v in vars(args).items() if k.startswith(CONFIG_DEST)}
+    return from_dict(ExperimentConfig, merge(data, nest(flags)))
 
 
 def _finite_float(text: str) -> float:
@@ -56,29 +50,67 @@ def _finite_float(text: str) -> float:
     return value
 
 
-def _add_config_args(p: argparse.ArgumentParser, duration_default: str) -> None:
+def _optional_float(text: str) -> float | None:
+    return None if text.strip().lower() == "none" else _finite_float(text)
+
+
+def _float_pair(text: str) -> list[float]:
+    return [_finite_float(part) for part in text.split(",")]
+
+
+def _flag_kind(f: ConfigField) -> tuple[dict, str]:
+    """argparse keywords and a metavar for the field's type."""
+    ann = f.annotation
+    if ann is bool:
+        return {"action": argparse.BooleanOptionalAction}, ""
+    if ann is int:
+        return {"type": int}, "N"
+    if ann is float:
+        return {"type": _finite_float}, "X"
+    if ann == float | None:
+        return {"type": _optional_float}, "X|none"
+    if is_schedule(ann):
+        return {"type": str}, '"T:V,T:V"'  # parsed (and checked) by from_dict
+    if ann == tuple[float, float]:
+        return {"type": _float_pair}, "LO,HI"
+    return {"type": str}, "TEXT"
+
+
+def _default_text(value) -> str:
+    if isinstance(value, tuple) and value and isinstance(value[0], tuple):
+        return ",".join(f"{t:g}:{v:g}" for t, v in value) or "none"
+    if isinstance(value, tuple):
+        return ",".join(f"{v:g}" for v in value)
+    return str(value)
+
+
+def add_config_flags(p: argparse.ArgumentParser) -> None:
+    """``--config FILE.toml`` and one flag per config field (``--learner.sigma 0.06``), grouped by
+    table, with the field's docstring as its help. Only flags given reach the config."""
+    p.usage = "%(prog)s [options] [--config FILE.toml] [--FIELD VALUE ...]"
     p.add_argument("--config", metavar="FILE.toml", help="TOML file with config overrides")
-    p.add_argument(
-        "--duration", type=_finite_float, metavar="S", help=f"simulated seconds (default {duration_default})"
-    )
-    p.add_argument("--seed", type=int, metavar="N", help="random seed (default 0)")
-    p.add_argument(
-        "--friction-schedule",
-        metavar='"0:1.0,1000:0.1"',
-        help="time:friction pairs (default the paper's 0:1.0,1000:0.1)",
-    )
-    p.add_argument(
-        "--target-heading-deg",
-        type=_finite_float,
-        metavar="D",
-        help="target direction, degrees from +x (default 0)",
-    )
-    p.add_argument(
-        "--initial-heading-deg",
-        type=_finite_float,
-        metavar="D",
-        help="initial heading, degrees from +x (default: the target)",
-    )
+    groups: dict[str, argparse._ArgumentGroup] = {}
+    for f in config_fields():
+        group = groups.get(f.table)
+        if group is None:
+            title = f"config: {f.table}" if f.table else "config: the run"
+            group = groups[f.table] = p.add_argument_group(title)
+        kind, metavar = _flag_kind(f)
+        flags = ["--" + f.path.replace("_", "-"), *FLAG_ALIASES.get(f.path, ())]
+        if metavar:
+            kind["metavar"] = metavar
+        group.add_argument(
+            *flags,
+            dest=CONFIG_DEST + f.path,
+            default=argparse.SUPPRESS,
+            help=f"{f.doc} (default {_default_text(f.default)})".replace("%", "%%"),
+            **kind,
+        )
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    """``value`` formatted, or "n/a" for a statistic a phase too short to have (one row) lacks."""
+    return "n/a" if value is None else format(value, spec)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -89,11 +121,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         cfg, runs_dir=args.runs_dir, plots=not args.no_plots, progress=not args.quiet
     )
     for p in summary["phases"]:
-        err = p["heading_error_deg_last200"]
-        speed = p["forward_speed_mps_last200"]
         print(
             f"phase {p['start_s']:.0f}-{p['end_s']:.0f} s, friction {p['friction']:g}: "
-            f"|heading error| {err:.1f} deg, forward speed {speed:.3f} m/s, "
+            f"|heading error| {_fmt(p['heading_error_deg_last200'], '.1f')} deg, "
+            f"forward speed {_fmt(p['forward_speed_mps_last200'], '.3f')} m/s, "
             f"weights {[round(w, 5) for w in p['final_weights']]}"
         )
     print(f"real-time factor {summary['real_time_factor']:.1f}, state {summary['state']}")
@@ -175,30 +206,35 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("train", help="run one headless training run and write its run folder")
-    _add_config_args(p, "3000")
     p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, metavar="DIR")
     p.add_argument("--no-plots", action="store_true", help="skip weights.png / trajectory.png")
-    p.add_argument("--no-learning", action="store_true", help="freeze the weights (comparison run)")
+    p.add_argument(
+        "--no-learning",
+        dest=CONFIG_DEST + "learner.learning",
+        action="store_false",
+        default=argparse.SUPPRESS,
+        help="freeze the weights (comparison run); the same as --no-learner.learning",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_config_flags(p)
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("bench", help="cost of one simulated second: physics, CPG, training loop")
-    p.add_argument("--config", metavar="FILE.toml")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--sim-seconds", type=_finite_float, default=20.0, metavar="S")
     p.add_argument("--repeats", type=int, default=3)
+    add_config_flags(p)
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("reproduce", help="the paper's experiment over seeds + a no-learning run")
-    _add_config_args(p, "3000")
     p.add_argument("--seeds", type=int, default=5, help="number of seeds (0..N-1)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     p.add_argument("--runs-dir", default=None, metavar="DIR", help="also keep each run's folder")
     p.add_argument("--out", metavar="FILE.json", help="write raw results")
+    add_config_flags(p)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("sweep", help="robust-steering sweep: 45 deg off, both sides, seeds")
-    _add_config_args(p, "per condition")
     p.add_argument("--conditions", default="mu1.0,mu0.1,switch1.0to0.1,switch0.1to1.0")
     p.add_argument("--seeds", type=int, default=5, help="number of seeds (0..N-1); x2 sides")
     p.add_argument("--offset-deg", type=_finite_float, default=45.0)
@@ -214,6 +250,7 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--runs-dir", default=None, metavar="DIR")
     p.add_argument("--out", metavar="FILE.json")
+    add_config_flags(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("replay", help="re-run a run folder (config + recorded friction changes), compare")
@@ -222,8 +259,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("gait", help="open-loop gait table: speed and turn rate vs drive difference")
-    p.add_argument("--config", metavar="FILE.toml")
     p.add_argument("--seconds", type=_finite_float, default=25.0)
+    add_config_flags(p)
     p.set_defaults(func=cmd_gait)
 
     p = sub.add_parser("serve", help="the live dashboard (FastAPI + viser) with a training run")
@@ -235,11 +272,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=8000, help="dashboard / API port (default 8000)")
     p.add_argument("--viser-port", type=int, default=8080, help="viser 3D scene port (default 8080)")
     p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, metavar="DIR")
-    p.add_argument("--config", metavar="FILE.toml", help="config of the runs the dashboard starts")
     p.add_argument("--no-autostart", action="store_true", help="start idle instead of training")
     p.add_argument(
         "--token", default=None, help="bearer token for state-changing requests (or env SNAKECPG_TOKEN)"
     )
+    add_config_flags(p)  # the config of the runs the dashboard starts
     p.set_defaults(func=cmd_serve)
     return parser
 

@@ -11,7 +11,7 @@ import threading
 import time
 from pathlib import Path
 
-from learning.plots import read_metrics
+from learning.run_folder import read_metrics
 from server.bench import _start_server
 
 

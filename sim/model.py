@@ -58,7 +58,8 @@ class SnakeModelConfig:
     joint_armature: float = 1e-4
     """Rotor inertia added to each yaw joint (kg m^2)."""
     timestep_s: float = 0.004
-    """Physics timestep. Validated against a 0.25 ms reference (tests/test_timestep.py, README)."""
+    """Physics timestep (s). Validated against a 0.25 ms reference (tests/test_coupled.py,
+    test_timestep_matches_a_fine_reference; README)."""
     friction: float = 1.0
     """Initial Coulomb friction coefficient between wheels and floor."""
     friction_cone: str = "pyramidal"

@@ -10,7 +10,7 @@ import pytest
 
 from learning.config import ExperimentConfig, from_dict
 from learning.experiment import METRIC_COLUMNS, Trainer, run_experiment
-from learning.plots import read_metrics
+from learning.run_folder import read_metrics
 
 
 def short(duration_s: float = 12.0, **kw) -> ExperimentConfig:
@@ -149,9 +149,9 @@ def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path, monkeypatch):
     record (about 0.5 kB) would add some 250 kB."""
     import tracemalloc
 
-    import learning.experiment as experiment
+    import learning.phases as phases
 
-    monkeypatch.setattr(experiment, "STATS_WINDOW_S", 20.0)
+    monkeypatch.setattr(phases, "STATS_WINDOW_S", 20.0)
     trainer = Trainer(short(100.0, friction_schedule=[[0, 1.0]]), runs_dir=tmp_path, plots=False)
     trainer.step()
     tracemalloc.start()

@@ -22,10 +22,14 @@ def test_heading_of_a_straight_body(heading_deg):
 
 def test_heading_error_is_positive_to_the_left_of_the_target_and_wraps():
     target = math.radians(30)
-    assert feat.heading_error(straight_body(math.radians(40)), target) == pytest.approx(math.radians(10))
-    assert feat.heading_error(straight_body(math.radians(20)), target) == pytest.approx(math.radians(-10))
+
+    def error(body_deg):
+        return feat.heading_error(feat.body_heading(straight_body(math.radians(body_deg))), target)
+
+    assert error(40) == pytest.approx(math.radians(10))
+    assert error(20) == pytest.approx(math.radians(-10))
     # 30 deg target, body at -160 deg: the error is -190 deg, wrapped to +170 deg.
-    assert feat.heading_error(straight_body(math.radians(-160)), target) == pytest.approx(math.radians(170))
+    assert error(-160) == pytest.approx(math.radians(170))
 
 
 def test_wrap_angle_range():

@@ -7,7 +7,7 @@ import time
 
 from test_server_process import get, post, start, status, stop, wait_status
 
-from learning.plots import read_metrics
+from learning.run_folder import read_metrics
 
 
 def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path):

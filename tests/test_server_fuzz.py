@@ -13,7 +13,7 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from learning.plots import read_metrics
+from learning.run_folder import read_metrics
 from server.app import Settings, create_app
 
 FIELDS = [

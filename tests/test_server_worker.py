@@ -202,7 +202,7 @@ def test_real_faults_injected_into_physics_and_learner_fail_the_run_cleanly(make
     """Not a fake step: a NaN into eq. (1)'s gains, then an exception inside the learner. Each is
     caught in its control step; the reason reaches the status and events.jsonl; no bad row is
     written; the worker lives on and a new run starts."""
-    from learning.plots import read_metrics
+    from learning.run_folder import read_metrics
 
     w, pub = make_worker()
     wait_for(lambda: w.status()["sim_time_s"] > 0.5)
