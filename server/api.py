@@ -1,4 +1,5 @@
-"""The REST API: control of the live run, the runs table and log downloads (OpenAPI at /docs).
+"""The REST API: control of the live run, its status and curves, the runs table and log downloads
+(OpenAPI at /docs; every answer has a declared model).
 
 Handlers never touch the Trainer: they validate, put a typed command on the worker's queue and wait
 (without blocking the event loop) for the worker's answer, which comes between two control steps.
@@ -15,9 +16,10 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, create_model
 
-from learning.config import MAX_FRICTION, ConfigError, parse_schedule
+from learning.config import MAX_FRICTION, ConfigError, ExperimentConfig, Friction, merge, patch_model
+from learning.states import RunState
 from server import runs
 from server.commands import (
     MAX_SPEED_FACTOR,
@@ -29,6 +31,7 @@ from server.commands import (
     SetFriction,
     SetSpeed,
 )
+from server.status import Curves, FrictionChange, Status
 
 REPLY_TIMEOUT_S = 30.0
 """How long a handler waits for the worker (starting a run takes about a second)."""
@@ -47,23 +50,14 @@ StrictFinite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 class FrictionRequest(BaseModel):
     """A new wheel-floor friction coefficient."""
 
-    model_config = ConfigDict(strict=True, allow_inf_nan=False, extra="forbid")
-    value: float = Field(
-        gt=0, le=MAX_FRICTION, description=f"Coulomb friction coefficient, 0 < value <= {MAX_FRICTION:g}"
-    )
+    model_config = ConfigDict(extra="forbid")
+    value: Friction
 
 
-class FrictionReply(BaseModel):
-    value: float
-    applies_at_s: float = Field(description="sim time (s) of the control step the change applies at")
-    applied: bool = Field(description="true once that step has begun; false while the run is paused")
+class FrictionReply(FrictionChange):
+    """The change, once its control step has begun (or, while paused, queued: ``pending``)."""
+
     run_id: str
-    latency_ms: float | None = Field(None, description="wall time from the request to the physics change")
-    applied_monotonic_s: float | None = Field(
-        None,
-        description="the server's time.perf_counter() (CLOCK_MONOTONIC on Linux) when the change reached "
-        "the physics: lets a client on the same machine measure the latency from its own send time",
-    )
     pending: bool = False
 
 
@@ -74,22 +68,58 @@ class SpeedRequest(BaseModel):
     )
 
 
-class NewRunRequest(BaseModel):
-    """Fields of the new run's ExperimentConfig; anything else goes in ``config`` (nested tables)."""
+class SpeedReply(BaseModel):
+    speed: str = Field(description='the pacing now: "x1", "x10", ..., or "max"')
 
-    model_config = ConfigDict(allow_inf_nan=False, extra="forbid")
-    seed: Annotated[int, Field(strict=True, ge=0, le=2**32 - 1)] | None = None
-    duration_s: Annotated[StrictFinite, Field(gt=0, le=100_000)] | None = None
-    friction_schedule: (
-        list[Annotated[list[StrictFinite], Field(min_length=2, max_length=2)]]
-        | Annotated[str, Field(strict=True, max_length=2000)]
-        | None
-    ) = Field(None, description='[[time_s, friction], ...] or "0:1.0,1000:0.1"')
-    target_heading_deg: StrictFinite | None = None
-    initial_heading_deg: StrictFinite | None = None
-    config: dict[str, Any] | None = Field(
-        None, description='any other ExperimentConfig fields, e.g. {"learner": {"sigma": 0.06}}'
-    )
+
+NewRunRequest = create_model(
+    "NewRunRequest",
+    __base__=patch_model(ExperimentConfig),
+    __doc__="Fields of the new run's ExperimentConfig (every one optional, nested tables partial); the "
+    "rest come from the server's config. ``config`` may hold overrides too (nested tables), as before.",
+    config=(
+        dict[str, Any] | None,
+        Field(None, description='more overrides as nested tables, e.g. {"learner": {"sigma": 0.06}}'),
+    ),
+)
+
+
+class NewRunReply(BaseModel):
+    run_id: str
+    run_dir: str = Field(description="the run's folder on the server")
+    status: Status
+
+
+class Limits(BaseModel):
+    """What the page needs to know to check input before sending it."""
+
+    max_friction: float = Field(description="friction must be in (0, max_friction]")
+    max_speed_factor: float
+
+
+class Info(Limits):
+    viser_port: int | None = Field(description="the 3D view's port (same host); null without it")
+    token_required: bool = Field(description="whether state-changing requests need a bearer token")
+    base_config: dict[str, Any] = Field(description="the config new runs start from")
+
+
+class Health(BaseModel):
+    ok: bool
+    worker_alive: bool
+
+
+class RunRow(BaseModel):
+    """One run folder."""
+
+    run_id: str
+    started_utc: str | None
+    seed: int | None
+    duration_s: float | None
+    state: RunState | None = Field(description='"interrupted": no summary.json and not the live run')
+    sim_time_s: float | None
+    failure: str | None
+    files: list[str]
+    current: bool = Field(description="whether this is the live run")
 
 
 # ---------------------------------------------------------------------- helpers
@@ -98,6 +128,18 @@ def _worker(request: Request):
     if worker is None or not worker.is_alive():
         raise HTTPException(503, "the training worker is not running")
     return worker
+
+
+def _status(request: Request) -> Status:
+    worker = request.app.state.worker
+    if worker is None:
+        raise HTTPException(503, "the training worker is not running")
+    return worker.status().model_copy(update={"viewers": request.app.state.viewer_count()})
+
+
+def _current(request: Request) -> Status | None:
+    worker = request.app.state.worker
+    return worker.status() if worker is not None else None
 
 
 async def _ask(request: Request, command: Command) -> dict[str, Any]:
@@ -111,15 +153,12 @@ async def _ask(request: Request, command: Command) -> dict[str, Any]:
 
 
 def config_error_detail(exc: ConfigError) -> list[dict[str, Any]]:
-    """A ConfigError ("learner.sigma: must be positive") as a FastAPI-style 422 detail."""
-    msg = str(exc)
-    field, sep, _ = msg.partition(":")
-    loc = (
-        ["body", *field.replace("[", ".").replace("]", "").split(".")]
-        if sep and " " not in field
-        else ["body"]
-    )
-    return [{"loc": loc, "msg": msg, "type": "config_error"}]
+    """A ConfigError as a FastAPI-style 422 detail: one entry per problem, ``loc`` the field's path."""
+    out = []
+    for path, message in exc.errors:
+        loc = ["body", *path.replace("[", ".").replace("]", "").split(".")] if path else ["body"]
+        out.append({"loc": loc, "msg": f"{path}: {message}" if path else message, "type": "config_error"})
+    return out
 
 
 # ---------------------------------------------------------------------- routers
@@ -129,94 +168,90 @@ runs_router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 
 @status_router.get("/health")
-async def health(request: Request) -> dict[str, Any]:
+async def health(request: Request) -> Health:
     """Liveness: the server answers and whether its training worker is alive."""
     worker = request.app.state.worker
-    return {"ok": True, "worker_alive": bool(worker is not None and worker.is_alive())}
+    return Health(ok=True, worker_alive=bool(worker is not None and worker.is_alive()))
 
 
 @status_router.get("/info")
-async def info(request: Request) -> dict[str, Any]:
+async def info(request: Request) -> Info:
     """What the dashboard page needs to know: the viser port, whether a token is needed, limits."""
     state = request.app.state
-    return {
-        "viser_port": state.viser_port,
-        "token_required": state.settings.token is not None,
-        "max_friction": MAX_FRICTION,
-        "max_speed_factor": MAX_SPEED_FACTOR,
-        "base_config": state.base_config_dict,
-    }
+    return Info(
+        viser_port=state.viser_port,
+        token_required=state.settings.token is not None,
+        max_friction=MAX_FRICTION,
+        max_speed_factor=MAX_SPEED_FACTOR,
+        base_config=state.base_config_dict,
+    )
 
 
 @status_router.get("/status")
-async def status(request: Request) -> dict[str, Any]:
-    """The live run: run_id, state (starting|running|paused|finished|failed|idle), sim_time_s,
-    real_time_factor (over the last 2 s), friction, weights {w1, w2, w3}, speed, failure, error."""
+async def status(request: Request) -> Status:
+    """The live run: id, state, sim time, real-time factor (over the last 2 s), friction, target,
+    weights, features, speed, failure, error, the last friction change and the viewers."""
+    return _status(request)
+
+
+@status_router.get("/curves")
+async def curves(request: Request) -> Curves:
+    """The live run's curves over the whole run, downsampled (at most ~800 points), and the
+    motoneuron output along the body; taken about twice a second."""
     worker = request.app.state.worker
     if worker is None:
         raise HTTPException(503, "the training worker is not running")
-    out = worker.status()
-    out["viewers"] = request.app.state.viewer_count()
-    return out
+    return worker.curves()
 
 
-@control_router.post("/friction", response_model=FrictionReply)
-async def set_friction(body: FrictionRequest, request: Request) -> dict[str, Any]:
+@control_router.post("/friction")
+async def set_friction(body: FrictionRequest, request: Request) -> FrictionReply:
     """Change the friction from the next control step on. The answer comes once that step has begun
     (so the change has reached the physics) and gives the sim time it applies at; it shows in the
     status and in events.jsonl. While paused, it applies when the run resumes."""
-    return await _ask(request, SetFriction(body.value, source="api"))
+    return FrictionReply(**await _ask(request, SetFriction(body.value, source="api")))
 
 
 @control_router.post("/pause")
-async def pause(request: Request) -> dict[str, Any]:
+async def pause(request: Request) -> Status:
     """Stop stepping; the run stays open (409 if no run is in progress)."""
     await _ask(request, Pause())
-    return _worker(request).status()
+    return _status(request)
 
 
 @control_router.post("/resume")
-async def resume(request: Request) -> dict[str, Any]:
+async def resume(request: Request) -> Status:
     """Continue a paused run."""
     await _ask(request, Resume())
-    return _worker(request).status()
+    return _status(request)
 
 
 @control_router.post("/speed")
-async def set_speed(body: SpeedRequest, request: Request) -> dict[str, Any]:
+async def set_speed(body: SpeedRequest, request: Request) -> SpeedReply:
     """Pace sim time at ``factor`` x wall time (1 = real time), or "max" (as fast as possible)."""
     factor = None if body.factor == "max" else float(body.factor)
-    return await _ask(request, SetSpeed(factor))
+    return SpeedReply(**await _ask(request, SetSpeed(factor)))
 
 
 @runs_router.post("", dependencies=[Depends(bearer_doc)], status_code=201)
-async def new_run(body: NewRunRequest, request: Request) -> dict[str, Any]:
+async def new_run(body: NewRunRequest, request: Request) -> NewRunReply:  # type: ignore[valid-type]
     """End the current run cleanly (its summary.json is written) and start a new one. Fields not
-    given come from the server's config (the paper's by default)."""
-    overrides: dict[str, Any] = dict(body.config or {})
-    for name in ("seed", "duration_s", "target_heading_deg", "initial_heading_deg"):
-        value = getattr(body, name)
-        if value is not None:
-            overrides[name] = value
+    given come from the server's config (the paper's by default). Bad fields: 422 naming them."""
+    overrides = merge(body.config or {}, body.model_dump(exclude_unset=True, exclude={"config"}))
     try:
-        if isinstance(body.friction_schedule, str):
-            overrides["friction_schedule"] = [list(e) for e in parse_schedule(body.friction_schedule)]
-        elif body.friction_schedule is not None:
-            overrides["friction_schedule"] = body.friction_schedule
         config = request.app.state.make_config(overrides)
     except ConfigError as exc:
         raise HTTPException(422, config_error_detail(exc)) from None
     reply = await _ask(request, NewRun(config))
-    return {**reply, "status": _worker(request).status()}
+    return NewRunReply(**reply, status=_status(request))
 
 
 @runs_router.get("")
-async def list_runs(request: Request) -> list[dict[str, Any]]:
+async def list_runs(request: Request) -> list[RunRow]:
     """Every run folder, newest first: id, start time, state ("interrupted" for a folder without
     summary.json that is not the live run), sim time so far, seed, duration, files."""
-    worker = request.app.state.worker
-    current = worker.status() if worker is not None else None
-    return await run_in_threadpool(runs.list_runs, request.app.state.settings.runs_dir, current)
+    rows = await run_in_threadpool(runs.list_runs, request.app.state.settings.runs_dir, _current(request))
+    return [RunRow(**row) for row in rows]
 
 
 def _find(request: Request, run_id: str):
@@ -227,19 +262,14 @@ def _find(request: Request, run_id: str):
 
 
 def _is_live(request: Request, run_id: str) -> bool:
-    worker = request.app.state.worker
-    if worker is None:
-        return False
-    st = worker.status()
-    return st.get("run_id") == run_id and st.get("state") in ("running", "paused", "starting")
+    st = _current(request)
+    return st is not None and st.run_id == run_id and st.state.is_live
 
 
 @runs_router.get("/{run_id}")
-async def get_run(run_id: str, request: Request) -> dict[str, Any]:
+async def get_run(run_id: str, request: Request) -> RunRow:
     """One row of the runs table."""
-    path = _find(request, run_id)
-    worker = request.app.state.worker
-    return runs.describe_run(path, worker.status() if worker is not None else None)
+    return RunRow(**runs.describe_run(_find(request, run_id), _current(request)))
 
 
 @runs_router.get(

@@ -23,6 +23,7 @@ import socket
 import sys
 from collections.abc import AsyncIterator
 from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -31,14 +32,15 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from learning.config import ConfigError, ExperimentConfig, from_dict, load_toml, merge, to_dict
+from learning.config import ConfigError, ExperimentConfig, from_dict, merge, to_dict
 from server import api
 from server.security import GuardMiddleware
 from server.worker import TrainingWorker
 
 log = logging.getLogger("snakecpg.server")
 
-WEB_DIR = Path(__file__).resolve().parent.parent / "web"
+WEB_DIR = Path(str(resources.files("web")))
+"""The dashboard page: package data of the ``web`` package (so a plain ``pip install .`` serves it)."""
 TOKEN_ENV = "SNAKECPG_TOKEN"
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 
@@ -58,8 +60,6 @@ class Settings:
     speed: float | None = 1.0
     plots: bool = True
     """Write weights.png / trajectory.png when a run ends."""
-    viewer: bool = True
-    """Start the viser server (False: REST only, for headless use)."""
     allowed_hosts: tuple[str, ...] | None = None
     """Host header names accepted; None: the loopback names when bound to loopback, else any."""
     max_body_bytes: int = 64 * 1024
@@ -74,16 +74,16 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def settings_from_args(args: argparse.Namespace) -> Settings:
-    """Settings from ``snakecpg serve``'s arguments (see server/cli.py)."""
-    base = load_toml(args.config) if getattr(args, "config", None) else {}
+def settings_from_args(args: argparse.Namespace, base_config: dict[str, Any]) -> Settings:
+    """Settings from ``snakecpg serve``'s arguments (see server/cli.py); ``base_config`` holds the
+    overrides (``--config FILE.toml`` and the field flags) that every run starts from."""
     token = getattr(args, "token", None) or os.environ.get(TOKEN_ENV) or None
     return Settings(
         host=args.host,
         port=args.port,
         viser_port=args.viser_port,
         runs_dir=Path(args.runs_dir),
-        base_config=base,
+        base_config=base_config,
         autostart=not getattr(args, "no_autostart", False),
         token=token,
     )
@@ -130,38 +130,27 @@ def create_app(settings: Settings) -> FastAPI:
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        import viser
+
+        from server.viewer import ViserViewer
+
         runs_dir.mkdir(parents=True, exist_ok=True)
-        viser_server = None
-        publisher = None
-        if settings.viewer:
-            import viser
-
-            from server.scene import ViserDashboard
-
-            viser_server = viser.ViserServer(host=settings.host, port=settings.viser_port, verbose=False)
-            app.state.viser_port = viser_server.get_port()
-            print(
-                f"snakecpg 3D view (viser): http://{_display_host(settings.host)}:{app.state.viser_port}/",
-                flush=True,
-            )
+        viser_server = viser.ViserServer(host=settings.host, port=settings.viser_port, verbose=False)
+        app.state.viser_port = viser_server.get_port()
+        print(
+            f"snakecpg 3D view (viser): http://{_display_host(settings.host)}:{app.state.viser_port}/",
+            flush=True,
+        )
+        viewer = ViserViewer(viser_server, base_config)
         worker = TrainingWorker(
             runs_dir,
             base_config,
+            publisher=viewer,
             autostart=settings.autostart,
             speed=settings.speed,
             plots=settings.plots,
         )
-        if viser_server is not None:
-            publisher = ViserDashboard(
-                viser_server,
-                worker.submit,
-                make_config,
-                base_config,
-                read_only=settings.token is not None,
-                links_base=f"http://{_display_host(settings.host)}:{settings.port}",
-            )
-            worker.publisher = publisher
-            app.state.viewer_count = lambda: publisher.n_clients
+        app.state.viewer_count = lambda: viewer.n_clients
         app.state.worker = worker
         app.state.viser = viser_server
         worker.start()
@@ -170,8 +159,7 @@ def create_app(settings: Settings) -> FastAPI:
         finally:
             # Joining may take a few seconds (closing the run writes summary.json and the plots).
             await asyncio.to_thread(worker.stop)
-            if viser_server is not None:
-                viser_server.stop()
+            viser_server.stop()
 
     app = FastAPI(
         title="snakecpg dashboard",
@@ -220,11 +208,11 @@ def _bind(host: str, port: int) -> socket.socket:
     return sock
 
 
-def serve(args: argparse.Namespace) -> int:
+def serve(args: argparse.Namespace, base_config: dict[str, Any]) -> int:
     """``snakecpg serve``: run the dashboard until Ctrl-C / SIGTERM. Returns the exit status."""
     import uvicorn
 
-    settings = settings_from_args(args)
+    settings = settings_from_args(args, base_config)
     try:
         # Bind first: a taken port fails here, before any run folder is created.
         sock = _bind(settings.host, settings.port)

@@ -23,18 +23,15 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
-import urllib.request
-from pathlib import Path
 from typing import Any
 
 from learning.bench import time_training
 from learning.config import ExperimentConfig
+from server.served import get_json, post, served_rtf, start_server, stop_server, wait_status
+from server.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
@@ -47,12 +44,6 @@ CHROMIUM_ARGS = [
 ]
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def headless_rtf(sim_s: float = 20.0) -> float:
     """Real-time factor of a headless Trainer (this process, logging to a temporary folder)."""
     cfg = ExperimentConfig()
@@ -61,114 +52,29 @@ def headless_rtf(sim_s: float = 20.0) -> float:
         return sim_s / time_training(cfg, sim_s, runs_dir)
 
 
-class _Api:
-    def __init__(self, base: str) -> None:
-        self.base = base
-
-    def get(self, path: str) -> Any:
-        with urllib.request.urlopen(self.base + path, timeout=30) as r:
-            return json.load(r)
-
-    def post(self, path: str, body: dict | None = None) -> Any:
-        data = json.dumps(body or {}).encode()
-        req = urllib.request.Request(
-            self.base + path, data=data, headers={"Content-Type": "application/json"}
-        )
-        with urllib.request.urlopen(req, timeout=30) as r:
-            return json.load(r)
-
-    def served_rtf(self, window_s: float) -> float:
-        s0 = self.get("/api/status")["sim_time_s"]
+def _ws_viewer_window(base: str, window_s: float) -> dict[str, float]:
+    """A protocol-level viewer (receives viser's frames, renders nothing): the server's own cost of
+    one viewer, apart from what a browser's rendering costs the machine."""
+    with ReceiveOnlyViewer(get_json(base, "/api/info")["viser_port"], keep=True) as viewer:
+        time.sleep(1.5)
+        start = len(viewer.received)
         t0 = time.perf_counter()
-        time.sleep(window_s)
-        s1 = self.get("/api/status")["sim_time_s"]
-        return (s1 - s0) / (time.perf_counter() - t0)
-
-
-def decode_viser_frame(payload: bytes) -> list[dict]:
-    """The messages in one viser 1.1 websocket frame: [u64 raw size][u64 zstd size][zstd msgpack]..."""
-    import msgspec
-    import zstandard
-
-    raw_size = int.from_bytes(payload[0:8], "little")
-    comp_size = int.from_bytes(payload[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(payload[16 : 16 + comp_size], max_output_size=raw_size)
-    return msgspec.msgpack.decode(inner).get("messages", [])
-
-
-def _is_link_pose(message: dict) -> bool:
-    return (
-        message.get("type") == "SceneNodeUpdateMessage"
-        and message.get("name") == "/snake/links"
-        and "batched_positions" in (message.get("updates") or {})
-    )
-
-
-def _start_server(runs_dir: str) -> tuple[subprocess.Popen, _Api]:
-    port, viser_port = free_port(), free_port()
-    cmd = [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viser-port", str(viser_port)]
-    proc = subprocess.Popen(
-        [*cmd, "--runs-dir", runs_dir],
-        cwd=Path(__file__).resolve().parent.parent,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    api = _Api(f"http://127.0.0.1:{port}")
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            if api.get("/api/status")["state"] == "running":
-                return proc, api
-        except OSError:
-            pass
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            raise RuntimeError("snakecpg serve did not start")
-        time.sleep(0.2)
-
-
-def _ws_viewer_window(viser_port: int, api: _Api, window_s: float) -> dict[str, float]:
-    """A protocol-level viewer (a websocket client that reads viser's frames but renders nothing):
-    the server's own cost of one viewer, apart from what a browser's rendering costs the machine."""
-    import threading
-
-    from websockets.sync.client import connect
-
-    frames: list[tuple[float, bytes]] = []
-    stop = threading.Event()
-
-    def read() -> None:
-        url = f"ws://127.0.0.1:{viser_port}"
-        with connect(url, subprotocols=["viser-v1.1.1"], max_size=None) as ws:
-            while not stop.is_set():
-                try:
-                    frames.append((time.perf_counter(), ws.recv(timeout=0.5)))
-                except TimeoutError:
-                    continue
-
-    thread = threading.Thread(target=read, daemon=True)
-    thread.start()
-    time.sleep(1.5)
-    start = len(frames)
-    t0 = time.perf_counter()
-    rtf = api.served_rtf(window_s)
-    elapsed = time.perf_counter() - t0
-    stop.set()
-    thread.join(5)
-    window = [f for f in frames[start:] if t0 <= f[0] <= t0 + elapsed]
-    poses = sum(1 for _, payload in window if any(_is_link_pose(m) for m in decode_viser_frame(payload)))
+        rtf = served_rtf(base, window_s)
+        elapsed = time.perf_counter() - t0
+        window = [f for f in viewer.received[start:] if t0 <= f[0] <= t0 + elapsed]
+    poses = sum(1 for _, payload in window if any(is_link_pose(m) for m in decode_viser_frame(payload)))
     return {"served_rtf": rtf, "pose_updates_per_s": poses / elapsed}
 
 
-def _friction_latency(api: _Api, speeds: list, n: int) -> dict[str, dict[str, float]]:
+def _friction_latency(base: str, speeds: list, n: int) -> dict[str, dict[str, float]]:
     out = {}
     for speed in speeds:
-        api.post("/api/speed", {"factor": speed})
+        post(base, "/api/speed", {"factor": speed})
         time.sleep(0.5)
         round_trips, to_physics = [], []
         for i in range(n):
             t0 = time.perf_counter()
-            reply = api.post("/api/friction", {"value": 0.1 if i % 2 == 0 else 1.0})
+            reply = post(base, "/api/friction", {"value": 0.1 if i % 2 == 0 else 1.0})
             round_trips.append((time.perf_counter() - t0) * 1e3)
             # perf_counter is CLOCK_MONOTONIC, one clock for both processes on Linux.
             to_physics.append((reply["applied_monotonic_s"] - t0) * 1e3)
@@ -185,6 +91,93 @@ def _friction_latency(api: _Api, speeds: list, n: int) -> dict[str, dict[str, fl
     return out
 
 
+def load(base: str, pid: int, seconds: float, viewers: int = 10, rate_hz: float = 20.0) -> dict[str, Any]:
+    """``viewers`` receive-only viewers and ``rate_hz`` REST requests a second (status, runs, health,
+    a growing log download, and every tenth a friction change) against the server at ``base`` for
+    ``seconds``. Returns the errors seen, the requests sent and answered, each viewer's frames and
+    longest gap in the loaded window, the server's resident memory at its start and end (process
+    ``pid``) and the run's real-time factor during it."""
+    import threading
+    import urllib.error
+
+    from server.longrun import rss_mb
+    from server.served import get, status
+
+    errors: list[str] = []
+    stop = threading.Event()
+    counts = {"sent": 0, "answered": 0}
+
+    def rest_load() -> None:
+        run_id = status(base)["run_id"]
+        paths = ["/api/status", "/api/runs", "/api/health", f"/api/runs/{run_id}/events.jsonl"]
+        k = 0
+        next_t = time.perf_counter()
+        while not stop.is_set():
+            counts["sent"] += 1
+            try:
+                if k % 10 == 5:
+                    post(base, "/api/friction", {"value": 0.1 if (k // 10) % 2 else 1.0})
+                else:
+                    code, _ = get(base, paths[k % len(paths)])
+                    if code != 200:
+                        errors.append(f"GET {paths[k % len(paths)]}: {code}")
+                counts["answered"] += 1
+            except (urllib.error.URLError, OSError) as exc:
+                errors.append(f"request {k}: {exc!r}")
+            k += 1
+            next_t += 1.0 / rate_hz
+            time.sleep(max(0.0, next_t - time.perf_counter()))
+
+    probes = [ReceiveOnlyViewer(get_json(base, "/api/info")["viser_port"]).start() for _ in range(viewers)]
+    thread = threading.Thread(target=rest_load, daemon=True)
+    thread.start()
+    settle_s = min(5.0, seconds / 4)  # the viewers' first (full-scene) frames, the first requests
+    try:
+        time.sleep(settle_s)
+        rss_start = rss_mb(pid)
+        t0 = time.perf_counter()
+        frames_start = [p.frames for p in probes]
+        rtf = served_rtf(base, seconds - settle_s)
+        t1 = time.perf_counter()
+        rss_end = rss_mb(pid)
+    finally:
+        stop.set()
+        thread.join(10)
+        for p in probes:
+            p.close()
+    errors += [f"viewer {i}: {p.error!r}" for i, p in enumerate(probes) if p.error is not None]
+    return {
+        "seconds_loaded": t1 - t0,
+        "errors": errors,
+        "requests_sent": counts["sent"],
+        "requests_answered": counts["answered"],
+        "viewer_frames": [p.frames - f for p, f in zip(probes, frames_start, strict=True)],
+        "viewer_max_gap_s": [p.max_gap_s(t0, t1) for p in probes],
+        "rss_mb_start": rss_start,
+        "rss_mb_end": rss_end,
+        "loaded_rtf": rtf,
+    }
+
+
+def run_load_bench(seconds: float = 60.0, viewers: int = 10, rate_hz: float = 20.0) -> dict[str, Any]:
+    """Training speed under load: the served run's real-time factor at max speed alone, then with
+    :func:`load` (``viewers`` viewers, ``rate_hz`` requests a second), in the same minute."""
+    with tempfile.TemporaryDirectory() as runs_dir:
+        proc, base = start_server(runs_dir, capture=False)
+        try:
+            wait_status(base, lambda st: st["state"] == "running")
+            post(base, "/api/speed", {"factor": "max"})
+            time.sleep(2.0)
+            idle = served_rtf(base, 8.0)
+            result = load(base, proc.pid, seconds, viewers, rate_hz)
+        finally:
+            stop_server(proc)
+    result["idle_rtf"] = idle
+    result["ratio_loaded_to_idle"] = result["loaded_rtf"] / idle
+    result["viewer_frames_per_s_min"] = min(result["viewer_frames"]) / result["seconds_loaded"]
+    return result
+
+
 def run_serve_bench(
     window_s: float = 10.0,
     headless_sim_s: float = 20.0,
@@ -199,22 +192,23 @@ def run_serve_bench(
     result: dict[str, Any] = {"window_s": window_s, "viewport": list(viewport), "cpus": os.cpu_count()}
     headless_before = headless_rtf(headless_sim_s)
     with tempfile.TemporaryDirectory() as runs_dir:
-        proc, api = _start_server(runs_dir)
+        proc, base = start_server(runs_dir, capture=False)
         try:
-            api.post("/api/speed", {"factor": "max"})
+            wait_status(base, lambda st: st["state"] == "running")
+            post(base, "/api/speed", {"factor": "max"})
             time.sleep(1.0)
-            result["served_rtf_no_viewer"] = api.served_rtf(window_s)
-            ws_viewer = _ws_viewer_window(api.get("/api/info")["viser_port"], api, window_s)
+            result["served_rtf_no_viewer"] = served_rtf(base, window_s)
+            ws_viewer = _ws_viewer_window(base, window_s)
             result["served_rtf_with_ws_viewer"] = ws_viewer["served_rtf"]
             result["ws_viewer_pose_updates_per_s"] = ws_viewer["pose_updates_per_s"]
             with sync_playwright() as pw:
                 browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
                 page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
-                page.goto(api.base + "/")
+                page.goto(base + "/")
                 page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
                 time.sleep(2.0)
-                result["served_rtf_with_viewer"] = api.served_rtf(window_s)
-                result["viewers_seen_by_server"] = api.get("/api/status")["viewers"]
+                result["served_rtf_with_viewer"] = served_rtf(base, window_s)
+                result["viewers_seen_by_server"] = get_json(base, "/api/status")["viewers"]
                 page.close()
 
                 # A second page, whose websocket frames are decoded (that costs this process CPU, so
@@ -226,7 +220,7 @@ def run_serve_bench(
                     ws.on("framereceived", lambda payload: frames.append((time.perf_counter(), payload)))
 
                 page.on("websocket", on_websocket)
-                page.goto(api.base + "/")
+                page.goto(base + "/")
                 page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
                 page.wait_for_timeout(2000)
                 start = len(frames)
@@ -239,7 +233,7 @@ def run_serve_bench(
                     if not isinstance(payload, bytes):
                         continue
                     total_bytes += len(payload)
-                    if any(_is_link_pose(m) for m in decode_viser_frame(payload)):
+                    if any(is_link_pose(m) for m in decode_viser_frame(payload)):
                         pose_times.append(received)
                 gaps = sorted(b - a for a, b in zip(pose_times, pose_times[1:], strict=False))
                 result["pose_updates_per_s"] = len(pose_times) / elapsed
@@ -248,15 +242,10 @@ def run_serve_bench(
                     result["pose_gap_ms_p95"] = gaps[int(0.95 * (len(gaps) - 1))] * 1e3
                 result["ws_frames_per_s"] = len(window) / elapsed
                 result["ws_kbytes_per_s"] = total_bytes / elapsed / 1e3
-                result["friction_latency"] = _friction_latency(api, [1.0, 10.0, "max"], friction_changes)
+                result["friction_latency"] = _friction_latency(base, [1.0, 10.0, "max"], friction_changes)
                 browser.close()
         finally:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=60)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-            result["server_exit_code"] = proc.returncode
+            result["server_exit_code"] = stop_server(proc, signal.SIGINT)[0]
     headless_after = headless_rtf(headless_sim_s)
     headless = (headless_before + headless_after) / 2
     result["headless_rtf_before"] = headless_before
@@ -270,4 +259,9 @@ def run_serve_bench(
 
 
 if __name__ == "__main__":
-    print(json.dumps(run_serve_bench(), indent=2))
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m server.bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--load", action="store_true", help="only the load measurement (about 80 s)")
+    args = parser.parse_args()
+    print(json.dumps(run_load_bench() if args.load else run_serve_bench(), indent=2))

@@ -30,14 +30,18 @@ FLAG_ALIASES = {"duration_s": ("--duration",)}
 """Older flag names kept next to the generated ones (users' scripts call them)."""
 
 
-def build_config(args: argparse.Namespace) -> ExperimentConfig:
-    """The config from ``--config FILE.toml`` (if any) with the command line's field flags applied.
-
-    Raises :class:`ConfigError` naming the bad field, before any simulation starts.
-    """
+def config_overrides(args: argparse.Namespace) -> dict:
+    """The overrides of ``--config FILE.toml`` (if any) with the command line's field flags applied
+    on top, as a nested dict (not validated yet)."""
     data = load_toml(args.config) if getattr(args, "config", None) else {}
     flags = {k[len(CONFIG_DEST) :]: v for k, v in vars(args).items() if k.startswith(CONFIG_DEST)}
-    return from_dict(ExperimentConfig, merge(data, nest(flags)))
+    return merge(data, nest(flags))
+
+
+def build_config(args: argparse.Namespace) -> ExperimentConfig:
+    """The config of :func:`config_overrides`. Raises :class:`ConfigError` naming the bad field,
+    before any simulation starts."""
+    return from_dict(ExperimentConfig, config_overrides(args))
 
 
 def _finite_float(text: str) -> float:
@@ -195,7 +199,7 @@ def cmd_gait(args: argparse.Namespace) -> int:
 def cmd_serve(args: argparse.Namespace) -> int:
     from server.app import serve
 
-    return serve(args)
+    return serve(args, config_overrides(args))
 
 
 def make_parser() -> argparse.ArgumentParser:

@@ -1,8 +1,9 @@
-"""Typed commands from the web side (REST handlers, viser callbacks) to the training worker.
+"""Typed commands from the web side (REST handlers) to the training worker.
 
 Only the worker thread touches MuJoCo and the :class:`~learning.experiment.Trainer`. Everything else
 puts one of these on the worker's queue; the worker applies it between two control steps and answers
 through ``reply`` (a :class:`concurrent.futures.Future`) when the sender wants an answer.
+:data:`Command` is the union of them all: the worker's dispatch matches every one.
 """
 
 from __future__ import annotations
@@ -26,15 +27,15 @@ def _now() -> float:
 
 
 @dataclass
-class Command:
-    """Base of every command. ``created_s`` is ``time.perf_counter()`` when it was made."""
+class _CommandBase:
+    """What every command carries. ``created_s`` is ``time.perf_counter()`` when it was made."""
 
     reply: Future | None = field(default=None, kw_only=True, repr=False)
     created_s: float = field(default_factory=_now, kw_only=True, repr=False)
 
 
 @dataclass
-class SetFriction(Command):
+class SetFriction(_CommandBase):
     """Change the wheel-floor friction from the next control step on."""
 
     value: float
@@ -42,41 +43,33 @@ class SetFriction(Command):
 
 
 @dataclass
-class Pause(Command):
+class Pause(_CommandBase):
     """Stop stepping; the run stays open."""
 
 
 @dataclass
-class Resume(Command):
+class Resume(_CommandBase):
     """Continue a paused run."""
 
 
 @dataclass
-class SetSpeed(Command):
+class SetSpeed(_CommandBase):
     """Pace sim time at ``factor`` x wall time; ``None`` means as fast as possible."""
 
     factor: float | None
 
 
 @dataclass
-class NewRun(Command):
+class NewRun(_CommandBase):
     """End the current run cleanly (summary.json) and start one with ``config``."""
 
     config: ExperimentConfig
 
 
 @dataclass
-class StopRun(Command):
-    """End the current run cleanly and stay idle."""
-
-
-@dataclass
-class Shutdown(Command):
+class Shutdown(_CommandBase):
     """Wake the worker so it notices the stop event (sent at server shutdown)."""
 
 
-def speed_label(factor: float | None) -> str:
-    """``"max"`` or e.g. ``"x10"``."""
-    if factor is None:
-        return "max"
-    return f"x{factor:g}"
+Command = SetFriction | Pause | Resume | SetSpeed | NewRun | Shutdown
+"""Every command the worker takes."""

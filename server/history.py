@@ -66,11 +66,13 @@ class TrailBuffer:
     """The head's path as points at least ``spacing_m`` apart, split in fixed-size chunks.
 
     Full chunks never change again, so a viewer receives each one once; only the current (open) chunk
-    is resent. At most ``max_chunks`` chunks are kept, the oldest dropped first: the trail is bounded
-    to about ``spacing_m * chunk_size * max_chunks`` metres of path.
+    is resent, so small chunks keep the resending cheap when the trail is published often (the view
+    sends it ~10 times a second, so that it keeps up with the snake at max speed). At most
+    ``max_chunks`` chunks are kept, the oldest dropped first: the trail is bounded to about
+    ``spacing_m * chunk_size * max_chunks`` metres of path (200 m by default).
     """
 
-    def __init__(self, spacing_m: float = 0.05, chunk_size: int = 200, max_chunks: int = 20) -> None:
+    def __init__(self, spacing_m: float = 0.05, chunk_size: int = 50, max_chunks: int = 80) -> None:
         self.spacing_m = spacing_m
         self.chunk_size = chunk_size
         self.max_chunks = max_chunks

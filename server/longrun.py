@@ -5,14 +5,15 @@ then checks that every metrics.csv row is present. Takes about two minutes on th
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 from learning.run_folder import read_metrics
-from server.bench import _start_server
+from server.served import get_json, post, start_server, status, stop_server, wait_status
+from server.viewer_probe import ReceiveOnlyViewer
 
 
 def rss_mb(pid: int) -> float:
@@ -26,43 +27,26 @@ def rss_mb(pid: int) -> float:
 
 def run_long(sample_s: float = 5.0) -> dict:
     """Serve one default (3000 s) run to the end with a viewer; return memory samples and checks."""
-    from websockets.sync.client import connect
-
     with tempfile.TemporaryDirectory() as runs_dir:
-        proc, api = _start_server(runs_dir)
-        stop = threading.Event()
-        frames = [0]
-
-        def viewer() -> None:
-            port = api.get("/api/info")["viser_port"]
-            with connect(f"ws://127.0.0.1:{port}", subprotocols=["viser-v1.1.1"], max_size=None) as ws:
-                while not stop.is_set():
-                    try:
-                        ws.recv(timeout=0.5)
-                        frames[0] += 1
-                    except TimeoutError:
-                        continue
-
-        thread = threading.Thread(target=viewer, daemon=True)
-        thread.start()
+        proc, base = start_server(runs_dir, capture=False)
         try:
-            api.post("/api/speed", {"factor": "max"})
-            samples = []
-            t0 = time.perf_counter()
-            while True:
-                st = api.get("/api/status")
-                samples.append(
-                    (round(time.perf_counter() - t0, 1), st["sim_time_s"], round(rss_mb(proc.pid), 1))
-                )
-                if st["state"] != "running":
-                    break
-                time.sleep(sample_s)
+            wait_status(base, lambda st: st["state"] == "running")
+            with ReceiveOnlyViewer(get_json(base, "/api/info")["viser_port"]) as viewer:
+                post(base, "/api/speed", {"factor": "max"})
+                samples = []
+                t0 = time.perf_counter()
+                while True:
+                    st = status(base)
+                    samples.append(
+                        (round(time.perf_counter() - t0, 1), st["sim_time_s"], round(rss_mb(proc.pid), 1))
+                    )
+                    if st["state"] != "running":
+                        break
+                    time.sleep(sample_s)
+                frames, max_gap_s = viewer.frames, viewer.max_gap_s(viewer.times[0] if viewer.times else 0.0)
             run_id = st["run_id"]
         finally:
-            stop.set()
-            thread.join(5)
-            proc.terminate()
-            proc.wait(60)
+            stop_server(proc, signal.SIGTERM)
         m = read_metrics(Path(runs_dir) / run_id)
         summary = json.loads((Path(runs_dir) / run_id / "summary.json").read_text())
     warm = [s[2] for s in samples if s[1] >= 300.0]
@@ -72,7 +56,8 @@ def run_long(sample_s: float = 5.0) -> dict:
         "wall_s": samples[-1][0],
         "rows": len(m["t_s"]),
         "rows_expected": int(round(summary["sim_time_s"] / 0.1)),
-        "viewer_frames": frames[0],
+        "viewer_frames": frames,
+        "viewer_max_gap_s": max_gap_s,
         "rss_mb_after_warmup_min": min(warm) if warm else None,
         "rss_mb_after_warmup_max": max(warm) if warm else None,
         "samples_wall_sim_rss": samples,

@@ -14,6 +14,9 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+from learning.states import RunState
+from server.status import Status
+
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
 LOG_FILES = ("metrics.csv", "events.jsonl", "config.json", "summary.json")
 """The files a run folder may be downloaded by (plus bundle.zip, which holds all of its files)."""
@@ -75,8 +78,8 @@ def _sim_time_from_metrics(path: Path) -> float | None:
         return None
 
 
-def describe_run(path: Path, current: dict[str, Any] | None = None) -> dict[str, Any]:
-    """One row of the runs table. ``current`` is the live status if this is the worker's run."""
+def describe_run(path: Path, current: Status | None = None) -> dict[str, Any]:
+    """One row of the runs table. ``current`` is the worker's status (it describes the live run)."""
     doc: dict[str, Any] = {}
     try:
         doc = json.loads((path / "config.json").read_text())
@@ -94,9 +97,9 @@ def describe_run(path: Path, current: dict[str, Any] | None = None) -> dict[str,
         "files": sorted(p.name for p in path.iterdir() if p.is_file()),
     }
     summary_path = path / "summary.json"
-    if current is not None and current.get("run_id") == path.name and not summary_path.exists():
-        row["state"] = current["state"]
-        row["sim_time_s"] = current["sim_time_s"]
+    if current is not None and current.run_id == path.name and not summary_path.exists():
+        row["state"] = current.state
+        row["sim_time_s"] = current.sim_time_s
         row["current"] = True
         return row
     row["current"] = False
@@ -110,12 +113,12 @@ def describe_run(path: Path, current: dict[str, Any] | None = None) -> dict[str,
         except (OSError, ValueError):
             pass
     # No (readable) summary and not the live run: the server stopped without closing it.
-    row["state"] = "interrupted"
+    row["state"] = RunState.INTERRUPTED
     row["sim_time_s"] = _sim_time_from_metrics(path / "metrics.csv")
     return row
 
 
-def list_runs(runs_dir: Path, current: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+def list_runs(runs_dir: Path, current: Status | None = None) -> list[dict[str, Any]]:
     """Every run folder under ``runs_dir``, newest first."""
     if not runs_dir.is_dir():
         return []

@@ -4,24 +4,31 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from learning.agent import ActorCritic, CriticConfig, GaussianGridBasis, LearnerConfig, bound_drive
 
+drives = st.floats(-5.0, 5.0, allow_nan=False)
+bands = st.tuples(st.floats(0.0, 0.9), st.floats(0.02, 1.0)).map(lambda t: (t[0], t[0] + t[1]))
 
-def test_bound_drive_properties():
-    rng = np.random.default_rng(1)
-    lo, hi = 0.35, 0.65
-    for left, r in rng.uniform(-1.0, 2.0, size=(2000, 2)):
-        bl, br, shifted = bound_drive(left, r, lo, hi)
-        assert lo - 1e-12 <= bl <= hi + 1e-12 and lo - 1e-12 <= br <= hi + 1e-12
-        # The steering direction is never lost: the bounded difference has the sign of the input's.
-        if abs(left - r) > 1e-9:
-            assert np.sign(bl - br) == np.sign(left - r)
-        # The difference is kept up to the band's width.
-        assert abs(bl - br) == pytest.approx(min(abs(left - r), hi - lo))
-        # Inside the band nothing changes.
-        if lo <= left <= hi and lo <= r <= hi:
-            assert (bl, br) == pytest.approx((left, r)) and not shifted
+
+@given(left=drives, right=drives, band=bands)
+def test_bound_drive_properties(left, right, band):
+    lo, hi = band
+    bl, br, shifted = bound_drive(left, right, lo, hi)
+    tol = 1e-9
+    assert lo - tol <= bl <= hi + tol and lo - tol <= br <= hi + tol
+    # The steering direction is never lost: the bounded difference has the sign of the input's.
+    if abs(left - right) > 1e-9:
+        assert np.sign(bl - br) == np.sign(left - right)
+    # The difference is kept up to the band's width.
+    assert abs(bl - br) == pytest.approx(min(abs(left - right), hi - lo), abs=1e-9)
+    # Inside the band nothing changes; the common part moves only when it must.
+    if lo <= left <= hi and lo <= right <= hi:
+        assert (bl, br) == pytest.approx((left, right)) and not shifted
+    if not shifted:
+        assert bl + br == pytest.approx(left + right, abs=1e-9)
 
 
 def log_density(agent: ActorCritic, features, u, weights):
@@ -35,16 +42,22 @@ def log_density(agent: ActorCritic, features, u, weights):
     return -((u[0] - bl) ** 2 + (u[1] - br) ** 2) / (2 * s * s)
 
 
-@pytest.mark.parametrize("weights", [(0.0, 0.0, 0.0), (0.002, -0.003, 0.05), (0.004, -0.004, -0.08)])
-def test_actor_eligibility_is_the_log_likelihood_gradient(weights):
-    """Eq. (6): inside the drive band the trace increment equals d ln pi / dw (finite differences)."""
+@settings(max_examples=60, deadline=None)
+@given(
+    weights=st.tuples(st.floats(-0.005, 0.005), st.floats(-0.005, 0.005), st.floats(-0.1, 0.1)),
+    s1_deg=st.floats(-14.9, 14.9),
+    seed=st.integers(0, 2**16),
+)
+def test_actor_eligibility_is_the_log_likelihood_gradient(weights, s1_deg, seed):
+    """Eq. (6): inside the drive band the trace increment equals d ln pi / dw (finite differences),
+    for any weights and heading error (inside the s1 saturation) that keep the mean in the band."""
     cfg = LearnerConfig(gamma=0.0, lam=0.0, critic_lr=0.0, actor_lr=0.0, actor_bias_lr=0.0)
-    agent = ActorCritic(cfg, np.random.default_rng(0))
+    agent = ActorCritic(cfg, np.random.default_rng(seed))
     agent.weights[:] = weights
-    features = np.array([math.radians(12.0), 1.0, 10.0, 10.0])  # inside the s1 saturation
-    agent.act(features)
+    features = np.array([math.radians(s1_deg), 1.0, 10.0, 10.0])
     mean = np.array(agent.mean_drive(features[0]))
-    assert np.all((mean > cfg.drive_min) & (mean < cfg.drive_max))
+    assume(np.all((mean > cfg.drive_min + 1e-6) & (mean < cfg.drive_max - 1e-6)))
+    agent.act(features)
     u = agent._noise + mean
     agent.learn(0.0, features)
     eps = 1e-7
@@ -67,6 +80,24 @@ def test_saturated_policy_still_learns():
     assert u_l - u_r == pytest.approx(0.3 + agent._noise[0] - agent._noise[1])
     agent.learn(0.0, s)
     assert np.all(agent.actor_trace[:2] != 0)
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+
+
+@given(
+    s=st.tuples(finite, finite, finite, finite),
+    centres=st.tuples(st.integers(2, 16), st.integers(1, 7), st.integers(1, 7), st.integers(1, 7)),
+    width=st.floats(0.2, 3.0),
+)
+def test_basis_is_normalised_everywhere(s, centres, width):
+    """The grid's activations are non-negative and sum to 1 for any features and any grid."""
+    n1, n2, n3, n4 = centres
+    cfg = CriticConfig(s1_centres=n1, s2_centres=n2, s3_centres=n3, s4_centres=n4, width=width)
+    phi = GaussianGridBasis(cfg)(np.array(s))
+    assert phi.shape == (n1 * n2 * n3 * n4 + 1,) and np.all(np.isfinite(phi))
+    assert np.all(phi[:-1] >= 0) and phi[:-1].sum() == pytest.approx(1.0)
+    assert phi[-1] == 1.0
 
 
 def test_basis_is_normalised_and_has_a_bias():

@@ -6,56 +6,51 @@ Leaves a screenshot in test-output/dashboard.png.
 """
 
 import json
-import os
 import re
-import time
 from pathlib import Path
 
 import pytest
-from test_server_process import post, start, status, stop, wait_status
 
-from server.bench import CHROMIUM, CHROMIUM_ARGS
+from server.served import post, start_server, status, stop_server, wait_status
 
 OUT = Path(__file__).resolve().parent.parent / "test-output"
 TIMEOUT_MS = 45_000
 
 
 @pytest.fixture(scope="module")
-def browser():
-    if not os.path.exists(CHROMIUM):
-        pytest.fail(f"{CHROMIUM} not found: install it with 'apt-get update && apt-get install -y chromium'")
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        pytest.fail(
-            "Playwright for Python is missing: '.venv/bin/pip install playwright' (not 'playwright install')"
-        )
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
-
-
-@pytest.fixture(scope="module")
 def server(tmp_path_factory):
     runs_dir = tmp_path_factory.mktemp("browser-runs")
-    proc, base = start(runs_dir)
+    proc, base = start_server(runs_dir)
     yield base, runs_dir
-    stop(proc)
+    stop_server(proc)
 
 
-def open_dashboard(browser, base):
+def open_dashboard(browser, base, problems=None):
+    """A page showing the dashboard, its 3D view rendered. Console errors, uncaught exceptions and
+    failed requests of the page go to ``problems``."""
     page = browser.new_page(viewport={"width": 1500, "height": 950})
     page.set_default_timeout(TIMEOUT_MS)
+    if problems is not None:
+        page.on(
+            "console", lambda m: problems.append(f"console {m.type}: {m.text}") if m.type == "error" else None
+        )
+        page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+        page.on("requestfailed", lambda r: problems.append(f"request failed: {r.url}"))
+        page.on(
+            "response", lambda r: problems.append(f"HTTP {r.status}: {r.url}") if r.status >= 400 else None
+        )
     page.goto(base + "/")
     viser = page.frame_locator("#viser")
     viser.locator("canvas").first.wait_for(state="visible")
     return page, viser
 
 
+def text(page, selector) -> str:
+    return page.locator(selector).text_content() or ""
+
+
 def sim_time_on_page(page) -> float:
-    text = page.locator("#st-sim").text_content() or ""
-    match = re.match(r"\s*([0-9.]+)", text)
+    match = re.match(r"\s*([0-9.]+)", text(page, "#st-sim"))
     return float(match.group(1)) if match else -1.0
 
 
@@ -63,20 +58,33 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     base, runs_dir = server
     wait_status(base, lambda s: s["state"] == "running")
     post(base, "/api/speed", {"factor": 10})
-    page, viser = open_dashboard(browser, base)
+    problems: list[str] = []
+    page, viser = open_dashboard(browser, base, problems)
 
-    # The viser view renders into a real, sized canvas.
+    # The 3D view renders into a real, sized canvas; its panel holds only this browser's view options.
     box = viser.locator("canvas").first.bounding_box()
-    assert box is not None and box["width"] > 200 and box["height"] > 200
+    assert box is not None and box["width"] > 900 and box["height"] > 400
+    viser.get_by_text("Follow the snake").first.wait_for()
     run_id = status(base)["run_id"]
-    viser.get_by_text(run_id).first.wait_for()  # the viser status panel shows the live run
+    for elsewhere in (run_id, "Friction", "Weights", "Pause"):
+        assert viser.get_by_text(elsewhere).count() == 0, f"{elsewhere!r} is in the viser panel too"
 
     # The page's status advances.
     page.wait_for_function("() => /^[0-9]/.test(document.getElementById('st-sim').textContent)")
     first = sim_time_on_page(page)
     page.wait_for_function(f"() => parseFloat(document.getElementById('st-sim').textContent) > {first + 1.0}")
-    assert page.locator("#st-state").text_content() == "running"
-    assert page.locator("#st-run").text_content() == run_id
+    assert text(page, "#st-state") == "running" and text(page, "#st-run") == run_id
+
+    # The page's curves fill in: the weights plot gets the run's history, the CPG plot every segment.
+    page.wait_for_function("() => state.plots.weights.data[0].length > 10")
+    page.click("#curve-tabs button[data-tab='cpg']")
+    page.wait_for_function("() => state.plots.mn.data[1].length === 100")
+    assert page.locator("[data-panel='cpg'] canvas").first.is_visible()
+    page.click("#curve-tabs button[data-tab='weights']")
+
+    # The friction limit comes from the server, not the page.
+    info_max = json.loads(page.evaluate("fetch('/api/info').then(r => r.text())"))["max_friction"]
+    assert text(page, "#friction-range") == f"0 < μ ≤ {info_max:g}"
 
     # Friction 0.1 through the page's own form.
     page.fill("#friction-value", "0.1")
@@ -89,15 +97,20 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     events = [json.loads(line) for line in (runs_dir / run_id / "events.jsonl").read_text().splitlines()]
     changes = [e for e in events if e["event"] == "friction_changed"]
     assert changes[-1]["friction"] == 0.1 and changes[-1]["t_s"] == applies_at
-    message = page.locator("#friction-msg").text_content()
-    assert f"t = {applies_at:.1f} s" in message
+    assert f"t = {applies_at:.1f} s" in text(page, "#friction-msg")
 
-    # The viser panel follows too, and the runs table offers the logs.
-    viser.get_by_text(re.compile(r"μ = 0\.1")).first.wait_for()
+    # The friction box shows the run's friction: after a preset, and after a change made elsewhere.
+    page.click(".preset[data-mu='1.0']")
+    page.wait_for_function("() => document.getElementById('st-friction').textContent === '1'")
+    assert page.input_value("#friction-value") == "1"
+    post(base, "/api/friction", {"value": 0.35})
+    page.wait_for_function("() => document.getElementById('friction-value').value === '0.35'")
+
+    # The runs table offers the logs; the server counts this browser.
     page.locator(f"#runs-table a[href='/api/runs/{run_id}/metrics.csv']").wait_for()
     assert status(base)["viewers"] >= 1
 
-    time.sleep(1.0)  # let the curves and the trail fill in before the picture
+    page.wait_for_timeout(1000)  # let the trail and the curves grow before the picture
     OUT.mkdir(exist_ok=True)
     page.screenshot(path=str(OUT / "dashboard.png"))
 
@@ -105,7 +118,8 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     page.fill("#friction-value", "11")
     page.click("#friction-apply")
     page.wait_for_function("() => document.getElementById('friction-msg').className.includes('bad')")
-    assert status(base)["friction"] == 0.1
+    assert status(base)["friction"] == 0.35
+    assert problems == [], problems
     page.close()
 
 
@@ -120,35 +134,27 @@ def test_reconnecting_and_late_browsers_see_the_current_state(browser, server):
     post(base, "/api/friction", {"value": 0.7})
     post(base, "/api/pause", {})
 
-    # ...and coming back it sees the change at once, on the page and in the viser view.
+    # ...and coming back it sees the change at once.
     page, viser = open_dashboard(browser, base)
     page.wait_for_function("() => document.getElementById('st-state').textContent === 'paused'")
-    assert page.locator("#st-friction").text_content() == "0.7"
-    assert page.locator("#pause-btn").text_content() == "Resume"
-    viser.get_by_text(run_id).first.wait_for()
-    viser.get_by_text("PAUSED").first.wait_for()
-    viser.get_by_text(re.compile(r"μ = 0\.7")).first.wait_for()
+    assert text(page, "#st-friction") == "0.7" and page.input_value("#friction-value") == "0.7"
+    assert text(page, "#pause-btn") == "Resume" and text(page, "#st-run") == run_id
 
     # A second browser (its own context: no shared cache or storage) joins late and sees the same.
     other = browser.new_context(viewport={"width": 1200, "height": 800})
     late = other.new_page()
     late.set_default_timeout(TIMEOUT_MS)
     late.goto(base + "/")
-    late_viser = late.frame_locator("#viser")
-    late_viser.locator("canvas").first.wait_for(state="visible")
-    late_viser.get_by_text(run_id).first.wait_for()
+    late.frame_locator("#viser").locator("canvas").first.wait_for(state="visible")
     late.wait_for_function("() => document.getElementById('st-state').textContent === 'paused'")
-    assert late.locator("#st-run").text_content() == run_id
+    assert text(late, "#st-run") == run_id
     wait_status(base, lambda s: s["viewers"] >= 2)
 
     # A change made in one browser shows in the other.
     page.click("#pause-btn")  # Resume
     late.wait_for_function("() => document.getElementById('st-state').textContent === 'running'")
-    late_viser.get_by_text("RUNNING").first.wait_for()
-
-    # The viser view's own controls work too (they queue the same commands).
-    late_viser.get_by_role("button", name="μ = 0.1").click()
-    wait_status(base, lambda s: s["friction"] == 0.1 and s["last_friction_change"]["source"] == "viser")
+    late.click(".preset[data-mu='0.1']")
+    wait_status(base, lambda s: s["friction"] == 0.1)
     page.wait_for_function("() => document.getElementById('st-friction').textContent === '0.1'")
     late.click("#speed-group button[data-speed='max']")
     page.wait_for_function("() => document.getElementById('st-speed').textContent === 'max'")

@@ -169,8 +169,9 @@ def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path, monkeypatch):
 
 
 def test_metrics_file_ends_on_a_line_boundary_when_killed(tmp_path):
-    """SIGKILL mid-run: metrics.csv parses completely (no torn last row) and reaches close to the
-    kill (rows are flushed at least every 0.5 s of wall time)."""
+    """SIGKILL mid-run: metrics.csv parses completely (no torn last row), and before the kill it grew
+    in steps at most about a second apart (rows are flushed at least every 0.5 s of wall time), so a
+    kill loses at most about a second of rows."""
     import signal
     import subprocess
     import sys
@@ -200,22 +201,29 @@ def test_metrics_file_ends_on_a_line_boundary_when_killed(tmp_path):
             if found and found[0].stat().st_size > 20_000:
                 metrics = found[0]
                 break
-            time.sleep(0.2)
+            time.sleep(0.05)
         assert metrics is not None, "the run never wrote rows"
-        time.sleep(2.0)
-        size_before_kill = metrics.stat().st_size
+        growth = []  # wall times at which the file was seen to have grown
+        size = metrics.stat().st_size
+        t_end = time.monotonic() + 3.0
+        while time.monotonic() < t_end:
+            time.sleep(0.05)
+            new = metrics.stat().st_size
+            if new != size:
+                growth.append(time.monotonic())
+                size = new
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
+    gaps = np.diff([t_end - 3.0, *growth, t_end])
+    assert len(growth) >= 2 and gaps.max() < 1.5, gaps  # flushed every 0.5 s (1.5 s: a busy machine)
     text = metrics.read_text()
     assert text.endswith("\n")
     m = read_metrics(metrics.parent)
     assert len(m["t_s"]) == text.count("\n") - 1
     assert np.allclose(np.diff(m["t_s"]), 0.1)
-    # Nothing older than the last flush is missing: the file grew up to the kill.
-    assert len(text) >= size_before_kill
 
 
 def test_a_numerical_fault_fails_the_run_and_writes_no_bad_row(tmp_path):

@@ -5,25 +5,20 @@ import json
 import signal
 import time
 
-from test_server_process import get, post, start, status, stop, wait_status
-
 from learning.run_folder import read_metrics
+from server.served import get, post, status, wait_status
 
 
-def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path):
+def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path, serve):
     runs = tmp_path / "runs"
-    proc, base = start(runs)
-    try:
-        post(base, "/api/speed", {"factor": 10})
-        st = wait_status(base, lambda s: s["state"] == "running" and s["sim_time_s"] > 20.0, timeout=60)
-        run_id = st["run_id"]
-        time.sleep(1.0)
-        sim_at_kill = status(base)["sim_time_s"]
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, base = serve(runs)
+    post(base, "/api/speed", {"factor": 10})
+    st = wait_status(base, lambda s: s["state"] == "running" and s["sim_time_s"] > 20.0, timeout_s=60)
+    run_id = st["run_id"]
+    time.sleep(1.0)
+    sim_at_kill = status(base)["sim_time_s"]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
     run_dir = runs / run_id
     text = (run_dir / "metrics.csv").read_text()
     assert text.endswith("\n")  # no torn last row
@@ -35,12 +30,9 @@ def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path):
     assert events[0]["event"] == "run_started"
     assert not (run_dir / "summary.json").exists()
 
-    proc, base = start(runs, "--no-autostart")
-    try:
-        rows = json.loads(get(base, "/api/runs")[1])
-        row = next(r for r in rows if r["run_id"] == run_id)
-        assert row["state"] == "interrupted"
-        code, body = get(base, f"/api/runs/{run_id}/metrics.csv")
-        assert code == 200 and body.decode() == text
-    finally:
-        stop(proc)
+    proc, base = serve(runs, "--no-autostart")
+    rows = json.loads(get(base, "/api/runs")[1])
+    row = next(r for r in rows if r["run_id"] == run_id)
+    assert row["state"] == "interrupted"
+    code, body = get(base, f"/api/runs/{run_id}/metrics.csv")
+    assert code == 200 and body.decode() == text

@@ -9,12 +9,10 @@ import re
 from urllib.parse import quote
 
 import pytest
-from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from learning.run_folder import read_metrics
-from server.app import Settings, create_app
 
 FIELDS = [
     "value",
@@ -69,11 +67,9 @@ run_ids = st.sampled_from(
 
 
 @pytest.fixture(scope="module")
-def app_client(tmp_path_factory):
-    runs = tmp_path_factory.mktemp("runs")
-    cfg = Settings(runs_dir=runs, viser_port=0, speed=None, plots=False, base_config={"duration_s": 100000.0})
-    with TestClient(create_app(cfg), base_url="http://127.0.0.1") as client:
-        yield client, runs
+def fuzzed(app_client):
+    client = app_client(base_config={"duration_s": 100000.0})
+    return client, client.runs_dir
 
 
 def operations(client):
@@ -93,8 +89,8 @@ def check_response(r):
         assert text, f"{r.status_code} without a message: {r.text}"
 
 
-def test_fuzz_every_endpoint(app_client):
-    client, runs = app_client
+def test_fuzz_every_endpoint(fuzzed):
+    client, runs = fuzzed
     ops = operations(client)
     assert len(ops) >= 10, ops
     seen_runs = set()
@@ -142,8 +138,8 @@ def test_fuzz_every_endpoint(app_client):
             assert all(math.isclose(b - a, 1.0, abs_tol=1e-6) for a, b in zip(steps, steps[1:], strict=False))
 
 
-def test_oversized_and_malformed_bodies(app_client):
-    client, _ = app_client
+def test_oversized_and_malformed_bodies(fuzzed):
+    client, _ = fuzzed
     big = b'{"value": 0.5, "pad": "' + b"x" * 200_000 + b'"}'
     r = client.post("/api/friction", content=big, headers={"Content-Type": "application/json"})
     assert r.status_code == 413

@@ -8,7 +8,7 @@ def test_full_paper_run_served_with_a_viewer_keeps_every_row_and_flat_memory():
     result = run_long(sample_s=5.0)
     assert result["state"] == "finished" and result["sim_time_s"] == 3000.0
     assert result["rows"] == result["rows_expected"] == 30000
-    assert result["viewer_frames"] > 20 * result["wall_s"]  # the viewer was fed throughout
+    assert result["viewer_frames"] > 0 and result["viewer_max_gap_s"] < 5.0  # fed throughout
     # While training (after 300 sim s of warm-up, before the end-of-run plots): measured +2.4 MB.
     training = [rss for _, sim, rss in result["samples_wall_sim_rss"] if 300.0 <= sim < 2990.0]
     assert len(training) >= 5

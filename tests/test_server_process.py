@@ -6,7 +6,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -14,75 +13,13 @@ from pathlib import Path
 import pytest
 
 from learning.experiment import METRIC_COLUMNS
+from server.served import free_port, get, listening_addresses, post, status, stop_server, wait_status
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def get(base, path):
-    with urllib.request.urlopen(base + path, timeout=10) as r:
-        return r.status, r.read()
-
-
-def post(base, path, body):
-    req = urllib.request.Request(
-        base + path, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}
-    )
-    with urllib.request.urlopen(req, timeout=10) as r:
-        return json.load(r)
-
-
-def start(runs_dir, *extra):
-    port, viser_port = free_port(), free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viser-port", str(viser_port)]
-        + ["--runs-dir", str(runs_dir), *extra],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise AssertionError(f"serve exited early:\n{proc.stdout.read()}")
-        try:
-            get(base, "/api/health")
-            return proc, base
-        except OSError:
-            time.sleep(0.1)
-    proc.kill()
-    raise AssertionError("serve did not answer in time")
-
-
-def stop(proc, sig=signal.SIGINT):
-    proc.send_signal(sig)
-    out, _ = proc.communicate(timeout=60)
-    return proc.returncode, out
-
-
-def status(base):
-    return json.loads(get(base, "/api/status")[1])
-
-
-def wait_status(base, predicate, timeout=30.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        st = status(base)
-        if predicate(st):
-            return st
-        time.sleep(0.05)
-    raise AssertionError(f"status never matched: {st}")
-
-
-def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path):
-    proc, base = start(tmp_path)
+def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path, serve):
+    proc, base = serve(tmp_path)
     try:
         assert json.loads(get(base, "/api/health")[1])["ok"] is True
         st = wait_status(base, lambda s: s["state"] == "running" and s["sim_time_s"] > 0.2)
@@ -94,7 +31,7 @@ def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path)
         assert status_code == 200 and b"<iframe" in page
         run_id = st["run_id"]
     finally:
-        code, out = stop(proc)
+        code, out = stop_server(proc)
     assert code == 0, out
     assert "Traceback" not in out
     run_dir = tmp_path / run_id
@@ -109,7 +46,7 @@ def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path)
     assert events[-1]["event"] == "run_ended" and events[-1]["state"] == "stopped"
 
     # Restart (SIGTERM this time, no autostart): the earlier run is listed and its logs are served.
-    proc, base = start(tmp_path, "--no-autostart")
+    proc, base = serve(tmp_path, "--no-autostart")
     try:
         assert status(base)["state"] == "idle"
         runs = json.loads(get(base, "/api/runs")[1])
@@ -122,7 +59,7 @@ def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path)
             get(base, "/api/runs/../../pyproject.toml")  # sent as is: urllib does not resolve dots
         assert info.value.code == 404
     finally:
-        code, out = stop(proc, signal.SIGTERM)
+        code, out = stop_server(proc, signal.SIGTERM)
     assert code == 0, out
     assert sorted(p.name for p in tmp_path.iterdir()) == [run_id]  # no run was started
 
@@ -158,12 +95,12 @@ def test_serve_reports_a_taken_port(tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-def test_token_never_reaches_logs_pages_or_run_files(tmp_path):
+def test_token_never_reaches_logs_pages_or_run_files(tmp_path, serve):
     import os
 
     token = "tok-" + os.urandom(8).hex()
     runs = tmp_path / "runs"
-    proc, base = start(runs, "--token", token)
+    proc, base = serve(runs, "--token", token)
     try:
         wait_status(base, lambda s: s["state"] == "running")
         req = urllib.request.Request(
@@ -178,7 +115,7 @@ def test_token_never_reaches_logs_pages_or_run_files(tmp_path):
         pages = b"".join(get(base, p)[1] for p in ("/", "/app.js", "/api/info", "/api/status", "/docs"))
         assert token.encode() not in pages
     finally:
-        code, out = stop(proc)
+        code, out = stop_server(proc)
     assert code == 0
     assert token not in out
     for path in runs.rglob("*"):
@@ -186,22 +123,8 @@ def test_token_never_reaches_logs_pages_or_run_files(tmp_path):
             assert token.encode() not in path.read_bytes(), path
 
 
-def listening_addresses(port: int) -> set[str]:
-    """Local addresses with a socket listening on ``port`` (from /proc/net/tcp and tcp6)."""
-    found = set()
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        with open(table) as fh:
-            next(fh)
-            for line in fh:
-                local, state = line.split()[1], line.split()[3]
-                addr, hex_port = local.rsplit(":", 1)
-                if state == "0A" and int(hex_port, 16) == port:  # 0A = LISTEN
-                    found.add(addr)
-    return found
-
-
-def test_default_bind_is_loopback_for_api_and_viser(tmp_path):
-    proc, base = start(tmp_path / "runs", "--no-autostart")
+def test_default_bind_is_loopback_for_api_and_viser(serve):
+    proc, base = serve(None, "--no-autostart")
     try:
         info = json.loads(get(base, "/api/info")[1])
         api_port = int(base.rsplit(":", 1)[1])
@@ -209,4 +132,4 @@ def test_default_bind_is_loopback_for_api_and_viser(tmp_path):
             addrs = listening_addresses(port)
             assert addrs == {"0100007F"}, (port, addrs)  # 127.0.0.1 only, no 0.0.0.0 / ::
     finally:
-        stop(proc)
+        stop_server(proc)

@@ -8,6 +8,7 @@ import zipfile
 import pytest
 
 from server import runs
+from server.status import Status
 
 
 def make_run(
@@ -64,7 +65,7 @@ def test_list_runs_states(tmp_path):
         started="2026-01-01T00:00:02+00:00",
     )
     make_run(tmp_path, "c-live", started="2026-01-01T00:00:03+00:00")
-    current = {"run_id": "c-live", "state": "running", "sim_time_s": 1.5}
+    current = Status(run_id="c-live", state="running", sim_time_s=1.5)
     rows = {r["run_id"]: r for r in runs.list_runs(tmp_path, current)}
     assert [r["run_id"] for r in runs.list_runs(tmp_path, current)] == [
         "c-live",

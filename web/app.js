@@ -1,4 +1,5 @@
-// snakecpg dashboard page: status polling, controls and the runs table, on top of the REST API.
+// snakecpg dashboard page: status polling, controls and the runs table, on top of the REST API
+// (the curves are in curves.js).
 // Nothing is fetched from anywhere but this server (and the viser view, from its own port).
 "use strict";
 
@@ -8,7 +9,10 @@ const RUNS_PERIOD_MS = 5000;
 const LOG_FILES = ["metrics.csv", "events.jsonl", "config.json", "summary.json", "bundle.zip"];
 
 const $ = (id) => document.getElementById(id);
-const state = { info: null, status: null, lastRunId: null, failures: 0 };
+const state = {
+  info: null, status: null, lastRunId: null, failures: 0,
+  maxFriction: null, plots: {}, curvesKey: null, tab: "weights",
+};
 
 // ------------------------------------------------------------------ API
 function token() {
@@ -109,6 +113,11 @@ function renderStatus(st) {
   $("st-weights").textContent = w ? `${fmtWeight(w.w1)} ${fmtWeight(w.w2)} ${fmtWeight(w.w3)}` : "—";
   const f = st.features;
   $("st-features").textContent = f ? `${fmt(f.s3, 2)} · ${fmt(f.s4, 2)}` : "—";
+  $("st-s1").textContent = f ? `${fmt(f.s1_deg, 1)}°` : "—";
+  $("st-viewers").textContent = String(st.viewers);
+  // The friction box shows the run's friction, unless someone is typing in it.
+  const box = $("friction-value");
+  if (st.friction != null && document.activeElement !== box) box.value = String(st.friction);
   const problem = st.failure || st.error;
   $("st-error").hidden = !problem;
   $("st-error").textContent = problem ? (st.failure ? "Run failed: " : "Error: ") + problem : "";
@@ -156,8 +165,12 @@ function setConn(ok) {
 async function applyFriction(value) {
   const msg = $("friction-msg");
   const mu = Number(value);
-  if (String(value).trim() === "" || !isFinite(mu) || mu <= 0 || mu > 10) {
-    say(msg, "μ must be a number with 0 < μ ≤ 10.", "bad");
+  if (state.maxFriction == null) {
+    say(msg, "not connected to the server yet", "bad");
+    return;
+  }
+  if (String(value).trim() === "" || !isFinite(mu) || mu <= 0 || mu > state.maxFriction) {
+    say(msg, `μ must be a number with 0 < μ ≤ ${state.maxFriction}.`, "bad");
     return;
   }
   say(msg, "applying…");
@@ -305,6 +318,9 @@ async function start() {
     return;
   }
   updateTokenUi();
+  state.maxFriction = state.info.max_friction;
+  $("friction-value").max = String(state.maxFriction);
+  $("friction-range").textContent = `0 < μ ≤ ${state.maxFriction}`;
   showDefaults(state.info.base_config || {});
   if (state.info.viser_port) {
     const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
@@ -317,6 +333,8 @@ async function start() {
     }));
   }
   pollStatus();
+  setupPlots();
+  pollCurves();
   refreshRuns();
   setInterval(refreshRuns, RUNS_PERIOD_MS);
 }

@@ -1,0 +1,40 @@
+"""Where the training worker sends what the 3D view shows: the :class:`Publisher` protocol.
+
+The worker calls every method from its own thread, at fixed wall-clock rates (never per step). The
+viser view (:class:`server.viewer.ViserViewer`) implements it; :class:`NullPublisher` shows nothing
+(tests, and a server whose view failed).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from server.frames import Frame
+from server.history import TrailBuffer
+from server.status import Status
+
+
+class Publisher(Protocol):
+    """What the worker publishes to viewers."""
+
+    def run_started(self, status: Status) -> None:
+        """A new run began (clear what belonged to the previous one)."""
+
+    def frame(self, frame: Frame) -> None:
+        """The snake's pose now (about 30 times a second)."""
+
+    def trail(self, trail: TrailBuffer) -> None:
+        """The head's path so far (a few times a second, when it grew)."""
+
+
+class NullPublisher:
+    """A publisher that shows nothing."""
+
+    def run_started(self, status: Status) -> None:
+        pass
+
+    def frame(self, frame: Frame) -> None:
+        pass
+
+    def trail(self, trail: TrailBuffer) -> None:
+        pass

@@ -1,0 +1,212 @@
+"""What the training worker reports to other threads, as typed models: the live status and the curves.
+
+The worker fills a :class:`Status` (:func:`status_of`) after every command and control step;
+``GET /api/status`` declares it as its response model (so it is in ``/openapi.json``) and the page
+renders it. The :class:`Curves` (:func:`curves_of`) are the worker's downsampled history of the run,
+for the page's plots.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from learning.states import RunState
+
+if TYPE_CHECKING:
+    from learning.experiment import StepRecord, Trainer
+    from server.history import DownsampledHistory
+    from server.pacing import Pacer
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True)
+
+
+class Weights(_Frozen):
+    """The actor's weights, eqs. (11)-(12): u-bar_LN = w1 s1 + w3 + 0.5, u-bar_RN = w2 s1 + w3 + 0.5."""
+
+    w1: float
+    w2: float
+    w3: float
+
+
+class Features(_Frozen):
+    """The features eqs. (13)-(16) after the last control step."""
+
+    s1_deg: float = Field(description="heading error (deg), positive to the left of the target")
+    s2_rad: float = Field(description="summed |joint angle| (rad)")
+    s3: float = Field(description="summed left motoneuron output")
+    s4: float = Field(description="summed right motoneuron output")
+
+
+class FrictionChange(_Frozen):
+    """A friction change asked for by a user."""
+
+    value: float = Field(description="the new friction coefficient")
+    applies_at_s: float = Field(description="sim time (s) of the control step the change applies at")
+    source: str = Field(description='who asked: "api" (the page, a script) or "replay of ..."')
+    applied: bool = Field(description="true once that step has begun; false while the run is paused")
+    latency_ms: float | None = Field(None, description="wall time from the request to the physics change")
+    applied_monotonic_s: float | None = Field(
+        None,
+        description="the server's time.perf_counter() (CLOCK_MONOTONIC on Linux) when the change reached "
+        "the physics: lets a client on the same machine measure the latency from its own send time",
+    )
+
+
+class Status(_Frozen):
+    """The live run, as the worker last saw it (between two control steps)."""
+
+    run_id: str | None = Field(None, description="the live run's id; null before the first run")
+    state: RunState = RunState.IDLE
+    sim_time_s: float = 0.0
+    duration_s: float | None = None
+    friction: float | None = None
+    target_heading_deg: float | None = None
+    speed: str = Field("x1", description='pacing: "x1" (real time), "x10", ..., or "max"')
+    speed_factor: float | None = Field(1.0, description="sim seconds per wall second; null for max")
+    weights: Weights | None = None
+    features: Features | None = None
+    heading_deg: float | None = Field(None, description="the body's heading (deg from +x)")
+    reward: float | None = Field(None, description="reward eq. (9) of the last control step")
+    td_error: float | None = Field(None, description="TD error eq. (2) of the last control step")
+    failure: str | None = Field(None, description="why the run failed")
+    error: str | None = Field(None, description="a problem of the server's (e.g. a run that could not start)")
+    last_friction_change: FrictionChange | None = None
+    seed: int | None = None
+    real_time_factor: float = Field(0.0, description="sim seconds per wall second over the last 2 s")
+    viewers: int = Field(0, description="browsers connected to the 3D view")
+
+
+CURVE_COLUMNS = (
+    "t_s",
+    "w1",
+    "w2",
+    "w3",
+    "friction",
+    "reward",
+    "td_error",
+    "value",
+    "heading_deg",
+    "target_deg",
+    "s1_deg",
+    "s3",
+    "s4",
+)
+"""Columns of the worker's downsampled curve history (one row per control step, decimated)."""
+
+
+def curve_row(rec: StepRecord) -> tuple[float, ...]:
+    """The values of :data:`CURVE_COLUMNS` for one control step."""
+    w = rec.weights
+    s = rec.features
+    return (
+        rec.t_s,
+        w[0],
+        w[1],
+        w[2],
+        rec.friction,
+        rec.reward,
+        rec.td_error,
+        rec.value,
+        math.degrees(rec.heading_rad),
+        rec.target_deg,
+        math.degrees(s[0]),
+        s[2],
+        s[3],
+    )
+
+
+class Curves(_Frozen):
+    """The live run's curves, downsampled to at most a few hundred points over the whole run."""
+
+    run_id: str | None
+    steps: int = Field(description="control steps done when the curves were taken (changes when they do)")
+    columns: dict[str, list[float]] = Field(
+        description="one list per column: " + ", ".join(CURVE_COLUMNS) + " (heading and s1 in degrees)"
+    )
+    motoneurons_left: list[float] = Field(description="MN output of every CPG segment, head first")
+    motoneurons_right: list[float]
+
+
+# ---------------------------------------------------------------------- filling them
+def status_of(
+    trainer: Trainer | None,
+    rec: StepRecord | None,
+    *,
+    starting: bool,
+    paused: bool,
+    pacer: Pacer,
+    error: str | None,
+    last_friction: FrictionChange | None,
+) -> Status:
+    """The status of the worker's ``trainer`` after step record ``rec`` (or its last one). Runs in the
+    worker thread, after every step: built without validation (the values are the worker's own, of
+    the right types), a few microseconds."""
+    t = trainer
+    if starting:
+        state = RunState.STARTING
+    elif t is None:
+        state = RunState.IDLE
+    elif not t.finished:
+        state = RunState.PAUSED if paused else RunState.RUNNING
+    else:
+        state = t.state
+    fields: dict[str, Any] = {
+        "state": state,
+        "speed": pacer.label,
+        "speed_factor": pacer.speed,
+        "error": error,
+        "last_friction_change": last_friction,
+    }
+    if t is not None:
+        last = rec or t.last
+        fields.update(
+            run_id=t.run_id,
+            sim_time_s=round(t.sim_time_s, 6),
+            duration_s=t.cfg.duration_s,
+            friction=t.friction,
+            target_heading_deg=t.target_deg,
+            failure=t.failure,
+            seed=t.cfg.seed,
+        )
+        w = last.weights if last is not None else t.weights
+        fields["weights"] = Weights.model_construct(w1=float(w[0]), w2=float(w[1]), w3=float(w[2]))
+        if last is not None:
+            s = last.features
+            fields["features"] = Features.model_construct(
+                s1_deg=math.degrees(float(s[0])), s2_rad=float(s[1]), s3=float(s[2]), s4=float(s[3])
+            )
+            fields.update(
+                heading_deg=math.degrees(last.heading_rad),
+                reward=float(last.reward),
+                td_error=float(last.td_error),
+            )
+    return Status.model_construct(**fields)
+
+
+def round_significant(values: np.ndarray, digits: int = 6) -> list[float]:
+    """``values`` rounded to ``digits`` significant digits (short JSON), as a list."""
+    values = np.asarray(values, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        exponent = np.floor(np.log10(np.abs(values)))
+    exponent = np.where(np.isfinite(exponent), exponent, 0.0)
+    scale = 10.0 ** (digits - 1 - exponent)
+    return (np.round(values * scale) / scale).tolist()
+
+
+def curves_of(trainer: Trainer | None, steps: int, history: DownsampledHistory) -> Curves:
+    """The curves of ``history`` (columns :data:`CURVE_COLUMNS`) and the motoneuron outputs now."""
+    columns = dict(zip(CURVE_COLUMNS, history.columns(), strict=True))
+    mn = trainer.motoneurons() if trainer is not None else np.zeros((0, 2))
+    return Curves.model_construct(
+        run_id=trainer.run_id if trainer is not None else None,
+        steps=steps,
+        columns={name: round_significant(values) for name, values in columns.items()},
+        motoneurons_left=round_significant(mn[:, 0], 4),
+        motoneurons_right=round_significant(mn[:, 1], 4),
+    )

@@ -1,0 +1,107 @@
+// snakecpg dashboard page: the live curves (uPlot, vendored in vendor/), from GET /api/curves.
+// Loaded before app.js, which owns the page's state, the API helper and the polling of the status;
+// these functions run once the page has started (setupPlots, then pollCurves).
+"use strict";
+
+const CURVES_PERIOD_MS = 1000;
+const SERIES_COLOURS = { w1: "#d62728", w2: "#1f77b4", w3: "#2ca02c", mu: "#888888" };
+
+function timeAxis() {
+  return { label: "sim time (s)", stroke: "#6b7280", grid: { stroke: "#eef0f3" } };
+}
+
+function makePlot(id, series, opts = {}) {
+  const el = $(id);
+  const plot = new uPlot(
+    {
+      width: Math.max(200, el.clientWidth),
+      height: opts.height || 230,
+      scales: { x: { time: false }, ...(opts.scales || {}) },
+      axes: opts.axes || [timeAxis(), { stroke: "#6b7280", grid: { stroke: "#eef0f3" } }],
+      legend: { live: true },
+      cursor: { drag: { x: false, y: false } },
+      series: [{ label: opts.xLabel || "t (s)" }, ...series],
+    },
+    series.map(() => []).concat([[]]),
+    el,
+  );
+  plot.root.dataset.plot = id;
+  return plot;
+}
+
+function setupPlots() {
+  const line = (label, stroke, extra = {}) => ({ label, stroke, width: 1.5, ...extra });
+  state.plots.weights = makePlot("plot-weights", [
+    line("w1 ×10⁻³", SERIES_COLOURS.w1), line("w2 ×10⁻³", SERIES_COLOURS.w2), line("w3 ×10⁻³", SERIES_COLOURS.w3),
+    line("μ", SERIES_COLOURS.mu, { width: 1, dash: [4, 3], scale: "mu" }),
+  ], {
+    scales: {
+      // Weights start at exactly 0: a soft range keeps the axis sensible until they move.
+      y: { range: (u, lo, hi) => [Math.min(lo, -1), Math.max(hi, 1)] },
+      mu: { distr: 3, range: [0.05, 12] },
+    },
+    axes: [timeAxis(), { stroke: "#6b7280", grid: { stroke: "#eef0f3" } },
+      { scale: "mu", side: 1, stroke: "#888888", grid: { show: false } }],
+  });
+  state.plots.reward = makePlot("plot-reward", [line("reward", "#9467bd", { width: 1 }), line("TD error", "#ff7f0e", { width: 1 })]);
+  state.plots.heading = makePlot("plot-heading", [line("heading (°)", "#1f77b4", { width: 1.2 }),
+    line("target (°)", "#2ca02c", { width: 1.2, dash: [5, 4] })]);
+  state.plots.mn = makePlot("plot-mn", [line("MN left", "#c82878"), line("MN right", "#14969f")], {
+    height: 190, xLabel: "segment", scales: { x: { time: false }, y: { range: [0, 1] } },
+    axes: [{ label: "segment (1 = head)", stroke: "#6b7280", grid: { stroke: "#eef0f3" } },
+      { stroke: "#6b7280", grid: { stroke: "#eef0f3" } }],
+  });
+  state.plots.features = makePlot("plot-features", [line("s3", "#8c564b", { width: 1 }), line("s4", "#e377c2", { width: 1 })], { height: 190 });
+  for (const b of document.querySelectorAll("#curve-tabs button")) {
+    b.addEventListener("click", () => showTab(b.dataset.tab));
+  }
+  new ResizeObserver(resizePlots).observe(document.querySelector(".curves"));
+}
+
+function showTab(name) {
+  state.tab = name;
+  for (const b of document.querySelectorAll("#curve-tabs button")) {
+    b.setAttribute("aria-selected", String(b.dataset.tab === name));
+  }
+  for (const p of document.querySelectorAll(".tab-panel")) p.hidden = p.dataset.panel !== name;
+  resizePlots();
+}
+
+function resizePlots() {
+  for (const plot of Object.values(state.plots)) {
+    const width = plot.root.parentElement.clientWidth;
+    if (width > 0 && Math.abs(width - plot.width) > 2) plot.setSize({ width, height: plot.height });
+  }
+}
+
+function wrapDeg(values) {
+  return values.map((d) => ((((d + 180) % 360) + 360) % 360) - 180);
+}
+
+function renderCurves(c) {
+  const col = c.columns;
+  if (!col.t_s) return;
+  const t = col.t_s;
+  const milli = (xs) => xs.map((x) => 1e3 * x);
+  state.plots.weights.setData([t, milli(col.w1), milli(col.w2), milli(col.w3), col.friction]);
+  state.plots.reward.setData([t, col.reward, col.td_error]);
+  state.plots.heading.setData([t, wrapDeg(col.heading_deg), col.target_deg]);
+  state.plots.features.setData([t, col.s3, col.s4]);
+  const segments = c.motoneurons_left.map((_, i) => i + 1);
+  state.plots.mn.setData([segments, c.motoneurons_left, c.motoneurons_right]);
+}
+
+async function pollCurves() {
+  try {
+    const c = await api("GET", "/api/curves");
+    const key = `${c.run_id}:${c.steps}`;
+    if (key !== state.curvesKey) {
+      state.curvesKey = key;
+      renderCurves(c);
+    }
+  } catch (_) {
+    // the status poll reports a lost server
+  } finally {
+    setTimeout(pollCurves, CURVES_PERIOD_MS);
+  }
+}
