@@ -85,7 +85,7 @@ class CoupledConfig:
 
 
 # Indices into the per-interval accumulator filled by the compiled step.
-ACC_HEAD_VX, ACC_HEAD_VY, ACC_HEAD_ABS_VY, ACC_TAU_SQ, ACC_STEPS = range(5)
+ACC_HEAD_VX, ACC_HEAD_ABS_VY, ACC_TAU_SQ, ACC_STEPS = range(4)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -142,7 +142,6 @@ def _coupled_step(
     along = vx * target_cos + vy * target_sin
     across = -vx * target_sin + vy * target_cos
     acc[ACC_HEAD_VX] += along
-    acc[ACC_HEAD_VY] += across
     acc[ACC_HEAD_ABS_VY] += abs(across)
     acc[ACC_TAU_SQ] += tau_sq
     acc[ACC_STEPS] += 1.0
@@ -154,8 +153,6 @@ class IntervalResult:
 
     head_velocity_along_mps: float
     """Mean head-link velocity along the target direction (eq. (9)'s x-dot_1)."""
-    head_velocity_across_mps: float
-    """Mean signed head-link velocity perpendicular to the target direction (left positive)."""
     head_speed_across_abs_mps: float
     """Mean of |head-link velocity perpendicular to the target| (eq. (9)'s |y-dot_1|)."""
     torque_sq_sum: float
@@ -218,7 +215,7 @@ class CoupledSystem:
         self._u = np.zeros((c.cpg.n_segments, 2, cpg_mod.N_TYPES))
         self._csum = np.zeros((c.cpg.n_segments + 1, 2, 3))
         self.torque = np.zeros(n_joints)
-        self._acc = np.zeros(5)
+        self._acc = np.zeros(ACC_STEPS + 1)
         # Views into MjData: their memory is fixed for the life of self.data.
         self._qpos = self.data.qpos
         self._qvel = self.data.qvel
@@ -325,9 +322,7 @@ class CoupledSystem:
             step(m, d)
         self.time_s += self.cfg.control_interval_s
         n = acc[ACC_STEPS]
-        result = IntervalResult(
-            acc[ACC_HEAD_VX] / n, acc[ACC_HEAD_VY] / n, acc[ACC_HEAD_ABS_VY] / n, acc[ACC_TAU_SQ] / n
-        )
+        result = IntervalResult(acc[ACC_HEAD_VX] / n, acc[ACC_HEAD_ABS_VY] / n, acc[ACC_TAU_SQ] / n)
         if not (np.isfinite(acc[:ACC_STEPS]).all() and np.isfinite(self._qpos[:3]).all()):
             raise NumericalFault(f"non-finite state at t = {self.time_s:.3f} s")
         warnings = self.data.warning
@@ -351,14 +346,6 @@ class CoupledSystem:
     def joint_angles(self) -> np.ndarray:
         """q_i = phi_{i+1} - phi_i for each joint (rad)."""
         return self._qpos[self.joint_qadr].copy()
-
-    def joint_velocities(self) -> np.ndarray:
-        """dq_i/dt for each joint (rad/s)."""
-        return self._qvel[self.joint_dadr].copy()
-
-    def head_velocity(self) -> np.ndarray:
-        """World (x, y) velocity of the head link (m/s)."""
-        return self._qvel[:2].copy()
 
     def motoneurons(self) -> np.ndarray:
         """MN outputs of all segments, shape (n_segments, 2): column 0 left, column 1 right."""
