@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench reproduce sweep clean
+.PHONY: run test lint bench reproduce sweep vendor clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,7 @@ $(CHROMIUM):
 
 test: $(STAMP) $(CHROMIUM)
 	$(BIN)/ruff check sim learning server tests
+	$(BIN)/ruff format --check sim learning server tests
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
@@ -38,6 +39,15 @@ reproduce: $(STAMP)
 
 sweep: $(STAMP)
 	$(BIN)/snakecpg sweep --seeds 5 --jobs 2
+
+# The page's plotting library, vendored (the page fetches nothing from the internet).
+UPLOT ?= 1.6.32
+vendor:
+	rm -rf .vendor-tmp && mkdir .vendor-tmp
+	cd .vendor-tmp && npm pack --silent uplot@$(UPLOT) && tar xzf uplot-$(UPLOT).tgz
+	cp .vendor-tmp/package/dist/uPlot.iife.min.js .vendor-tmp/package/dist/uPlot.min.css web/vendor/
+	cp .vendor-tmp/package/LICENSE web/vendor/uPlot.LICENSE
+	rm -rf .vendor-tmp
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
