@@ -66,8 +66,8 @@ class TrailBuffer:
     """The head's path as points at least ``spacing_m`` apart, split in fixed-size chunks.
 
     Full chunks never change again, so a viewer receives each one once; only the current (open) chunk
-    is resent, so small chunks keep the resending cheap when the trail is published often (the view
-    sends it ~10 times a second, so that it keeps up with the snake at max speed). At most
+    is resent (a few times a second), and small chunks keep that cheap for the server and for the
+    browser, which rebuilds the chunk's geometry each time. At most
     ``max_chunks`` chunks are kept, the oldest dropped first: the trail is bounded to about
     ``spacing_m * chunk_size * max_chunks`` metres of path (200 m by default).
     """

@@ -4,7 +4,7 @@ The worker runs control steps, paced so that sim time tracks wall time x ``speed
 possible, :mod:`server.pacing`), applies the commands that the web side put on its queue between two
 steps, keeps a :class:`~server.status.Status` and the :class:`~server.status.Curves` that any thread
 may read, and publishes to the 3D view at fixed wall-clock rates (never per step): poses ~30 Hz
-(:mod:`server.frames`), the trail ~10 Hz; the curves are taken ~2 Hz.
+(:mod:`server.frames`), the trail ~4 Hz; the curves are taken ~2 Hz.
 
 Why the publishing happens here and not in a web thread: ``mj_step`` releases the GIL, and every
 re-acquire waits for whichever Python thread holds it. A busy web thread would collapse the training
@@ -54,7 +54,7 @@ class TrainingWorker(threading.Thread):
         plots: bool = True,
         pose_hz: float = 30.0,
         curves_hz: float = 2.0,
-        trail_hz: float = 10.0,
+        trail_hz: float = 4.0,
     ) -> None:
         super().__init__(name="snakecpg-trainer", daemon=True)
         self.runs_dir = Path(runs_dir)

@@ -79,7 +79,7 @@ def test_max_speed_publishes_at_fixed_rates_not_per_step(make_worker):
     frames = pub.count("frame", t0)
     # Frames come at most ~30 a second however fast the steps go (a busy machine only lowers both).
     assert 1 <= frames <= 32 * elapsed + 2, (frames, w.steps_done - steps0, elapsed)
-    assert pub.count("trail", t0) <= 11 * elapsed + 2
+    assert pub.count("trail", t0) <= 5 * elapsed + 2
     frame = pub.calls["frame"][-1][1]
     assert frame.positions.shape == (30, 3) and frame.wxyzs.shape == (30, 4)
     assert frame.motoneurons.shape == (100, 2)
