@@ -39,7 +39,17 @@ from server.worker import TrainingWorker
 
 log = logging.getLogger("snakecpg.server")
 
-WEB_DIR = Path(str(resources.files("web")))
+
+def _web_dir() -> Path:
+    try:
+        return Path(str(resources.files("web")))
+    except ModuleNotFoundError:
+        # An editable install made before web/ became a package maps only sim, learning and server;
+        # its source tree still has the page next to them (reinstall to drop this path).
+        return Path(__file__).resolve().parent.parent / "web"
+
+
+WEB_DIR = _web_dir()
 """The dashboard page: package data of the ``web`` package (so a plain ``pip install .`` serves it)."""
 TOKEN_ENV = "SNAKECPG_TOKEN"
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
