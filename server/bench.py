@@ -20,12 +20,15 @@ Numbers depend on the machine (and on whatever else it runs): compare ratios fro
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import statistics
+import subprocess
 import tempfile
 import time
+from collections.abc import Iterator
 from typing import Any
 
 from learning.bench import time_training
@@ -159,19 +162,27 @@ def load(base: str, pid: int, seconds: float, viewers: int = 10, rate_hz: float 
     }
 
 
-def run_load_bench(seconds: float = 60.0, viewers: int = 10, rate_hz: float = 20.0) -> dict[str, Any]:
-    """Training speed under load: the served run's real-time factor at max speed alone, then with
-    :func:`load` (``viewers`` viewers, ``rate_hz`` requests a second), in the same minute."""
+@contextlib.contextmanager
+def serving_at_max_speed(settle_s: float = 1.0) -> Iterator[tuple[subprocess.Popen, str]]:
+    """``snakecpg serve`` (runs in a temporary folder) training at max speed: (process, base URL).
+    Stopped with SIGINT at the end."""
     with tempfile.TemporaryDirectory() as runs_dir:
         proc, base = start_server(runs_dir, capture=False)
         try:
             wait_status(base, lambda st: st["state"] == "running")
             post(base, "/api/speed", {"factor": "max"})
-            time.sleep(2.0)
-            idle = served_rtf(base, 8.0)
-            result = load(base, proc.pid, seconds, viewers, rate_hz)
+            time.sleep(settle_s)
+            yield proc, base
         finally:
-            stop_server(proc)
+            stop_server(proc, signal.SIGINT)
+
+
+def run_load_bench(seconds: float = 60.0, viewers: int = 10, rate_hz: float = 20.0) -> dict[str, Any]:
+    """Training speed under load: the served run's real-time factor at max speed alone, then with
+    :func:`load` (``viewers`` viewers, ``rate_hz`` requests a second), in the same minute."""
+    with serving_at_max_speed(settle_s=2.0) as (proc, base):
+        idle = served_rtf(base, 8.0)
+        result = load(base, proc.pid, seconds, viewers, rate_hz)
     result["idle_rtf"] = idle
     result["ratio_loaded_to_idle"] = result["loaded_rtf"] / idle
     result["viewer_frames_per_s_min"] = min(result["viewer_frames"]) / result["seconds_loaded"]
@@ -191,61 +202,55 @@ def run_serve_bench(
         raise RuntimeError(f"{CHROMIUM} is missing: apt-get install -y chromium")
     result: dict[str, Any] = {"window_s": window_s, "viewport": list(viewport), "cpus": os.cpu_count()}
     headless_before = headless_rtf(headless_sim_s)
-    with tempfile.TemporaryDirectory() as runs_dir:
-        proc, base = start_server(runs_dir, capture=False)
-        try:
-            wait_status(base, lambda st: st["state"] == "running")
-            post(base, "/api/speed", {"factor": "max"})
-            time.sleep(1.0)
-            result["served_rtf_no_viewer"] = served_rtf(base, window_s)
-            ws_viewer = _ws_viewer_window(base, window_s)
-            result["served_rtf_with_ws_viewer"] = ws_viewer["served_rtf"]
-            result["ws_viewer_pose_updates_per_s"] = ws_viewer["pose_updates_per_s"]
-            with sync_playwright() as pw:
-                browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-                page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
-                page.goto(base + "/")
-                page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
-                time.sleep(2.0)
-                result["served_rtf_with_viewer"] = served_rtf(base, window_s)
-                result["viewers_seen_by_server"] = get_json(base, "/api/status")["viewers"]
-                page.close()
+    with serving_at_max_speed() as (proc, base):
+        result["served_rtf_no_viewer"] = served_rtf(base, window_s)
+        ws_viewer = _ws_viewer_window(base, window_s)
+        result["served_rtf_with_ws_viewer"] = ws_viewer["served_rtf"]
+        result["ws_viewer_pose_updates_per_s"] = ws_viewer["pose_updates_per_s"]
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
+            page.goto(base + "/")
+            page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
+            time.sleep(2.0)
+            result["served_rtf_with_viewer"] = served_rtf(base, window_s)
+            result["viewers_seen_by_server"] = get_json(base, "/api/status")["viewers"]
+            page.close()
 
-                # A second page, whose websocket frames are decoded (that costs this process CPU, so
-                # it is kept out of the real-time factor window above).
-                page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
-                frames: list[tuple[float, bytes]] = []
+            # A second page, whose websocket frames are decoded (that costs this process CPU, so
+            # it is kept out of the real-time factor window above).
+            page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
+            frames: list[tuple[float, bytes]] = []
 
-                def on_websocket(ws) -> None:
-                    ws.on("framereceived", lambda payload: frames.append((time.perf_counter(), payload)))
+            def on_websocket(ws) -> None:
+                ws.on("framereceived", lambda payload: frames.append((time.perf_counter(), payload)))
 
-                page.on("websocket", on_websocket)
-                page.goto(base + "/")
-                page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
-                page.wait_for_timeout(2000)
-                start = len(frames)
-                t0 = time.perf_counter()
-                page.wait_for_timeout(window_s * 1000)
-                elapsed = time.perf_counter() - t0
-                window = frames[start:]
-                pose_times, total_bytes = [], 0
-                for received, payload in window:
-                    if not isinstance(payload, bytes):
-                        continue
-                    total_bytes += len(payload)
-                    if any(is_link_pose(m) for m in decode_viser_frame(payload)):
-                        pose_times.append(received)
-                gaps = sorted(b - a for a, b in zip(pose_times, pose_times[1:], strict=False))
-                result["pose_updates_per_s"] = len(pose_times) / elapsed
-                if gaps:
-                    result["pose_gap_ms_median"] = gaps[len(gaps) // 2] * 1e3
-                    result["pose_gap_ms_p95"] = gaps[int(0.95 * (len(gaps) - 1))] * 1e3
-                result["ws_frames_per_s"] = len(window) / elapsed
-                result["ws_kbytes_per_s"] = total_bytes / elapsed / 1e3
-                result["friction_latency"] = _friction_latency(base, [1.0, 10.0, "max"], friction_changes)
-                browser.close()
-        finally:
-            result["server_exit_code"] = stop_server(proc, signal.SIGINT)[0]
+            page.on("websocket", on_websocket)
+            page.goto(base + "/")
+            page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
+            page.wait_for_timeout(2000)
+            start = len(frames)
+            t0 = time.perf_counter()
+            page.wait_for_timeout(window_s * 1000)
+            elapsed = time.perf_counter() - t0
+            window = frames[start:]
+            pose_times, total_bytes = [], 0
+            for received, payload in window:
+                if not isinstance(payload, bytes):
+                    continue
+                total_bytes += len(payload)
+                if any(is_link_pose(m) for m in decode_viser_frame(payload)):
+                    pose_times.append(received)
+            gaps = sorted(b - a for a, b in zip(pose_times, pose_times[1:], strict=False))
+            result["pose_updates_per_s"] = len(pose_times) / elapsed
+            if gaps:
+                result["pose_gap_ms_median"] = gaps[len(gaps) // 2] * 1e3
+                result["pose_gap_ms_p95"] = gaps[int(0.95 * (len(gaps) - 1))] * 1e3
+            result["ws_frames_per_s"] = len(window) / elapsed
+            result["ws_kbytes_per_s"] = total_bytes / elapsed / 1e3
+            result["friction_latency"] = _friction_latency(base, [1.0, 10.0, "max"], friction_changes)
+            browser.close()
+    result["server_exit_code"] = proc.returncode
     headless_after = headless_rtf(headless_sim_s)
     headless = (headless_before + headless_after) / 2
     result["headless_rtf_before"] = headless_before
