@@ -18,12 +18,17 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
+from hypothesis import settings
 
 from server.app import Settings, create_app
 from server.bench import CHROMIUM, CHROMIUM_ARGS
 from server.served import start_server, stop_server
 
 BASE = "http://127.0.0.1"
+
+# Property tests: the suite's default, and a thorough run (HYPOTHESIS_PROFILE=thorough).
+settings.register_profile("thorough", max_examples=3000, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
 @pytest.fixture

@@ -24,8 +24,10 @@ def test_bound_drive_properties(left, right, band):
         assert np.sign(bl - br) == np.sign(left - right)
     # The difference is kept up to the band's width.
     assert abs(bl - br) == pytest.approx(min(abs(left - right), hi - lo), abs=1e-9)
-    # Inside the band nothing changes; the common part moves only when it must.
-    if lo <= left <= hi and lo <= right <= hi:
+    # Inside the band nothing changes; the common part moves only when it must. (Exactly on the
+    # band's edge, rounding in lo + |d| can flag a shift of zero: the margin keeps off the edge.)
+    margin = 1e-9
+    if lo + margin <= left <= hi - margin and lo + margin <= right <= hi - margin:
         assert (bl, br) == pytest.approx((left, right)) and not shifted
     if not shifted:
         assert bl + br == pytest.approx(left + right, abs=1e-9)
@@ -42,7 +44,7 @@ def log_density(agent: ActorCritic, features, u, weights):
     return -((u[0] - bl) ** 2 + (u[1] - br) ** 2) / (2 * s * s)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 @given(
     weights=st.tuples(st.floats(-0.005, 0.005), st.floats(-0.005, 0.005), st.floats(-0.1, 0.1)),
     s1_deg=st.floats(-14.9, 14.9),
@@ -60,13 +62,16 @@ def test_actor_eligibility_is_the_log_likelihood_gradient(weights, s1_deg, seed)
     agent.act(features)
     u = agent._noise + mean
     agent.learn(0.0, features)
-    eps = 1e-7
+    # Central differences: exact for the quadratic ln pi up to rounding (a one-sided difference is
+    # off by eps * s1^2 / (2 sigma^2), over 1e-3 at s1 = 9 deg).
+    eps = 1e-6
     numeric = []
     for k in range(3):
-        w = np.array(weights, dtype=float)
-        w_plus = w.copy()
+        w_plus, w_minus = np.array(weights, dtype=float), np.array(weights, dtype=float)
         w_plus[k] += eps
-        numeric.append((log_density(agent, features, u, w_plus) - log_density(agent, features, u, w)) / eps)
+        w_minus[k] -= eps
+        diff = log_density(agent, features, u, w_plus) - log_density(agent, features, u, w_minus)
+        numeric.append(diff / (2 * eps))
     assert np.allclose(agent.actor_trace, numeric, rtol=1e-4, atol=1e-3)
 
 
