@@ -22,6 +22,7 @@ from learning.config import (
     merge,
     nest,
 )
+from learning.gait import SCAN_COMMON, SCAN_DIFFERENCES, SCAN_FRICTIONS
 
 DEFAULT_RUNS_DIR = "runs"
 CONFIG_DEST = "config:"
@@ -188,11 +189,29 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0 if result["identical"] else 1
 
 
+def _float_list(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(_finite_float(part) for part in text.split(",") if part.strip())
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"a comma-separated list of numbers: {exc}") from None
+
+
 def cmd_gait(args: argparse.Namespace) -> int:
-    from learning.sweep import format_gait, gait_table
+    from learning.config import check_friction
+    from learning.gait import format_gait, gait_scan, scan_runs
 
     cfg = build_config(args)
-    print(format_gait(gait_table(cfg, seconds=args.seconds)))
+    for mu in args.frictions:
+        try:
+            check_friction(mu)
+        except ConfigError as exc:
+            raise ConfigError(f"--frictions: {exc}") from None
+    runs = scan_runs(args.frictions, args.differences, args.common)
+    rows = gait_scan(cfg, runs, seconds=args.seconds, settle_s=args.settle_s, jobs=args.jobs)
+    if args.json:
+        print(json.dumps({"rows": rows}))
+    else:
+        print(format_gait(rows, cfg.system.model.joint_range_rad))
     return 0
 
 
@@ -262,8 +281,22 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, metavar="DIR", help="where the replay goes")
     p.set_defaults(func=cmd_replay)
 
-    p = sub.add_parser("gait", help="open-loop gait table: speed and turn rate vs drive difference")
-    p.add_argument("--seconds", type=_finite_float, default=25.0)
+    p = sub.add_parser(
+        "gait", help="open-loop gait across frictions: speed, turn, wave amplitude, energy, reward, slip"
+    )
+    p.add_argument("--frictions", type=_float_list, default=SCAN_FRICTIONS, metavar="MU,MU,...")
+    p.add_argument(
+        "--differences",
+        type=_float_list,
+        default=SCAN_DIFFERENCES,
+        metavar="D,D,...",
+        help="left-minus-right drive differences around 0.5",
+    )
+    p.add_argument("--common", type=_float_list, default=SCAN_COMMON, metavar="U,U,...", help="common drives")
+    p.add_argument("--seconds", type=_finite_float, default=30.0, help="measured after settling (sim s)")
+    p.add_argument("--settle-s", type=_finite_float, default=5.0, help="left out at the start (sim s)")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    p.add_argument("--json", action="store_true", help='one JSON object {"rows": [...]} instead of the table')
     add_config_flags(p)
     p.set_defaults(func=cmd_gait)
 

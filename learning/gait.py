@@ -1,0 +1,211 @@
+"""The open-loop gait across frictions: ``snakecpg gait`` (constant drives, no learning, no noise).
+
+For every friction of the scan the snake crawls with constant tonic drives from a straight start:
+symmetric (0.5 / 0.5), asymmetric (more left or more right, differences within the policy's drive
+band) and symmetric at other common drives (the reward landscape that w3 climbs). After ``settle_s``
+each run reports, over the next ``seconds``:
+
+* ``speed_mps``: forward speed, the links' centroid velocity along the body heading, averaged;
+* ``turn_deg_s``: the body heading's rate of change (counter-clockwise, i.e. left, positive);
+* ``joint_amplitude_rad``: per joint (head to tail) the 95th percentile of |joint angle|, sampled
+  every control step: whether the travelling wave reaches the tail;
+* ``max_joint_rad``: the largest |joint angle| seen (the joint limit is ``joint_range_rad``);
+* ``sum_tau2``: mean sum tau_i^2, reward eq. (9)'s energy term (N^2 m^2);
+* ``reward``: mean reward eq. (9) with the target along the start heading;
+* ``lateral_slip``: mean |velocity of a link centre across its own axis| (m/s): how much the wheels
+  slide sideways instead of rolling.
+
+The criteria a snake's gait must meet (tested at three frictions in tests/test_gait.py, scanned here
+over the whole range) are in :func:`gait_checks`.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from learning import features as feat
+from learning.config import ExperimentConfig
+
+SCAN_FRICTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0, 2.0)
+"""Frictions of the default scan: from ice-like to rubber on rough concrete."""
+SCAN_DIFFERENCES = (-0.3, -0.2, -0.1, 0.1, 0.2, 0.3)
+"""Left-minus-right drive differences around the mean 0.5 (the policy's band allows up to 0.3)."""
+SCAN_COMMON = (0.35, 0.4, 0.45, 0.55, 0.6, 0.65)
+"""Common drives (both sides equal) besides 0.5."""
+STRAIGHT_TURN_DEG_S = 1.0
+"""A symmetric drive must turn less than this: the snake crawls straight."""
+MIN_SPEED_MPS = 0.1
+MIN_AMPLITUDE_RAD = 0.1
+"""Every joint bends at least this much at friction <= 1: the wave reaches the tail."""
+
+
+@dataclass(frozen=True)
+class GaitRun:
+    """One open-loop run: friction and the constant drives."""
+
+    friction: float
+    u_ln: float
+    u_rn: float
+
+
+def measure(
+    cfg: ExperimentConfig, run: GaitRun, seconds: float = 30.0, settle_s: float = 5.0
+) -> dict[str, Any]:
+    """One row of the scan (see the module docstring for its fields)."""
+    from sim.coupled import CoupledSystem
+
+    system = CoupledSystem(cfg.system)
+    system.reset(heading_rad=0.0, target_heading_rad=0.0)
+    system.set_friction(run.friction)
+    dt = cfg.system.control_interval_s
+    n_settle = int(round(settle_s / dt))
+    n = n_settle + int(round(seconds / dt))
+    headings, centroids, joints, torques, rewards, slips = [], [], [], [], [], []
+    previous = None
+    for k in range(n):
+        result = system.advance(run.u_ln, run.u_rn)
+        if k < n_settle - 1:
+            continue
+        links = system.link_positions()
+        if previous is not None:
+            # Velocity of each link centre over the step, resolved across the link's own axis.
+            velocity = (links - previous) / dt
+            angles = system.link_angles()
+            slips.append(np.abs(-velocity[:, 0] * np.sin(angles) + velocity[:, 1] * np.cos(angles)).mean())
+            headings.append(feat.body_heading(links))
+            centroids.append(links.mean(axis=0))
+            joints.append(system.joint_angles())
+            torques.append(result.torque_sq_sum)
+            rewards.append(
+                feat.reward(
+                    result.head_velocity_along_mps,
+                    result.head_speed_across_abs_mps,
+                    result.torque_sq_sum,
+                    cfg.learner.torque_cost,
+                )
+            )
+        previous = links
+    heading = np.unwrap(headings)
+    centroid = np.array(centroids)
+    velocity = np.diff(centroid, axis=0) / dt
+    mid_heading = 0.5 * (heading[1:] + heading[:-1])
+    forward = velocity[:, 0] * np.cos(mid_heading) + velocity[:, 1] * np.sin(mid_heading)
+    amplitude = np.quantile(np.abs(np.array(joints)), 0.95, axis=0)
+    return {
+        "friction": run.friction,
+        "u_ln": run.u_ln,
+        "u_rn": run.u_rn,
+        "speed_mps": float(forward.mean()),
+        "turn_deg_s": float(math.degrees(heading[-1] - heading[0]) / (seconds - dt)),
+        "joint_amplitude_rad": [round(float(a), 4) for a in amplitude],
+        "max_joint_rad": float(np.abs(np.array(joints)).max()),
+        "sum_tau2": float(np.mean(torques)),
+        "reward": float(np.mean(rewards)),
+        "lateral_slip": float(np.mean(slips)),
+    }
+
+
+def _measure(args: tuple[ExperimentConfig, GaitRun, float, float]) -> dict[str, Any]:
+    return measure(*args)
+
+
+def scan_runs(
+    frictions: tuple[float, ...] = SCAN_FRICTIONS,
+    differences: tuple[float, ...] = SCAN_DIFFERENCES,
+    common: tuple[float, ...] = SCAN_COMMON,
+) -> list[GaitRun]:
+    """The runs of a scan: per friction the symmetric drive, the differences, the common drives."""
+    runs = []
+    for mu in frictions:
+        runs.append(GaitRun(mu, 0.5, 0.5))
+        runs += [GaitRun(mu, 0.5 + d / 2, 0.5 - d / 2) for d in differences]
+        runs += [GaitRun(mu, c, c) for c in common]
+    return runs
+
+
+def gait_scan(
+    cfg: ExperimentConfig,
+    runs: list[GaitRun] | None = None,
+    seconds: float = 30.0,
+    settle_s: float = 5.0,
+    jobs: int = 2,
+) -> list[dict[str, Any]]:
+    """Measure every run (in ``jobs`` processes); one row each, in order."""
+    tasks = [(cfg, r, seconds, settle_s) for r in (runs if runs is not None else scan_runs())]
+    if jobs <= 1:
+        return [_measure(t) for t in tasks]
+    with mp.get_context("spawn").Pool(jobs) as pool:
+        return list(pool.map(_measure, tasks))
+
+
+def best_common_drive(rows: list[dict[str, Any]]) -> dict[float, float]:
+    """Per friction, the common drive of the symmetric rows with the highest mean reward."""
+    best: dict[float, tuple[float, float]] = {}
+    for r in rows:
+        if r["u_ln"] == r["u_rn"]:
+            mu = r["friction"]
+            if mu not in best or r["reward"] > best[mu][1]:
+                best[mu] = (r["u_ln"], r["reward"])
+    return {mu: drive for mu, (drive, _) in best.items()}
+
+
+def gait_checks(rows: list[dict[str, Any]], joint_limit_rad: float) -> dict[float, dict[str, bool]]:
+    """The gait criteria, per friction: forward and straight with symmetric drive; at friction <= 1
+    every joint bends at least MIN_AMPLITUDE_RAD; no joint on its limit; more left drive turns left
+    (more right, right), more so for a larger difference."""
+    out: dict[float, dict[str, bool]] = {}
+    for mu in sorted({r["friction"] for r in rows}):
+        at = [r for r in rows if r["friction"] == mu]
+        sym = next(r for r in at if r["u_ln"] == r["u_rn"] == 0.5)
+        turns = sorted((r["u_ln"] - r["u_rn"], r["turn_deg_s"]) for r in at if r["u_ln"] != r["u_rn"])
+        lefts = [t for d, t in turns if d > 0]
+        rights = [t for d, t in turns if d < 0]
+        out[mu] = {
+            "forward": sym["speed_mps"] > MIN_SPEED_MPS,
+            "straight": abs(sym["turn_deg_s"]) <= STRAIGHT_TURN_DEG_S,
+            "wave_reaches_tail": mu > 1.0 or min(sym["joint_amplitude_rad"]) >= MIN_AMPLITUDE_RAD,
+            "off_the_limits": max(r["max_joint_rad"] for r in at) < 0.95 * joint_limit_rad,
+            "left_turns_left": all(t > 0 for t in lefts) and all(t < 0 for t in rights),
+            "more_turns_more": bool(np.all(np.diff(lefts) > 0)) and bool(np.all(np.diff(rights) > 0)),
+        }
+    return out
+
+
+def grips_then_slips(rows: list[dict[str, Any]]) -> bool | None:
+    """Whether the symmetric gait is faster at friction 1.0 than at 0.1 (None if either is missing):
+    a wheeled snake is pushed forward by its wheels' sideways grip."""
+    speed = {r["friction"]: r["speed_mps"] for r in rows if r["u_ln"] == r["u_rn"] == 0.5}
+    return speed[1.0] > speed[0.1] if 1.0 in speed and 0.1 in speed else None
+
+
+def format_gait(rows: list[dict[str, Any]], joint_limit_rad: float = math.pi / 2) -> str:
+    """The scan as a table, then the criteria per friction and the best common drive."""
+    lines = [
+        "Open-loop gait (constant drives, no learning); turn > 0 is counter-clockwise (left)",
+        f"{'mu':>5} {'u_LN':>5} {'u_RN':>5} {'speed':>6} {'turn':>7} {'sum t2':>7} {'reward':>7} {'slip':>6}"
+        "  joint amplitude, head to tail (rad)",
+    ]
+    for r in rows:
+        amp = " ".join(f"{a:.2f}" for a in r["joint_amplitude_rad"])
+        lines.append(
+            f"{r['friction']:>5g} {r['u_ln']:>5.3f} {r['u_rn']:>5.3f} {r['speed_mps']:>6.3f} "
+            f"{r['turn_deg_s']:>+7.2f} {r['sum_tau2']:>7.3f} {r['reward']:>+7.3f} "
+            f"{r['lateral_slip']:>6.3f}  {amp}"
+        )
+    lines.append("")
+    best = best_common_drive(rows)
+    for mu, checks in gait_checks(rows, joint_limit_rad).items():
+        failed = [name for name, ok in checks.items() if not ok]
+        lines.append(
+            f"mu {mu:g}: {'all criteria met' if not failed else 'NOT met: ' + ', '.join(failed)}; "
+            f"best common drive {best.get(mu, float('nan')):.2f}"
+        )
+    grips = grips_then_slips(rows)
+    if grips is not None:
+        lines.append(f"faster at friction 1.0 than at 0.1 (it grips, then slips): {'yes' if grips else 'NO'}")
+    return "\n".join(lines)
