@@ -137,6 +137,9 @@ class LearnerConfig:
     c = 0.25 is the paper's reward with torques in units of 2 N m."""
     learning: bool = True
     """False freezes every weight (the no-learning comparison run); noise is still applied."""
+    initial_weights: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Actor weights (w1, w2, w3) at t = 0 (paper: all 0). Set to evaluate a learned policy frozen
+    (with ``learning`` false), as ``snakecpg reproduce`` does for the adaptation check."""
     critic: CriticConfig = field(default_factory=CriticConfig)
 
     def __post_init__(self) -> None:
@@ -158,6 +161,8 @@ class LearnerConfig:
             value = getattr(self, name)
             if not (ok and math.isfinite(value)):
                 raise ValueError(f"{name}: out of range: {value!r}")
+        if len(self.initial_weights) != 3 or not all(math.isfinite(w) for w in self.initial_weights):
+            raise ValueError(f"initial_weights: must be three finite numbers, got {self.initial_weights!r}")
 
 
 DRIVE_FLOOR = 0.2
@@ -190,8 +195,8 @@ class ActorCritic:
         self.basis = GaussianGridBasis(cfg.critic)
         self.critic_weights = np.zeros(self.basis.size)
         self.critic_trace = np.zeros(self.basis.size)
-        self.weights = np.zeros(3)
-        """Actor weights (w1, w2, w3), all starting at 0 (paper)."""
+        self.weights = np.array(cfg.initial_weights, dtype=float)
+        """Actor weights (w1, w2, w3), starting at ``initial_weights`` (paper: 0)."""
         self.actor_trace = np.zeros(3)
         self._actor_lr = np.array([cfg.actor_lr, cfg.actor_lr, cfg.actor_bias_lr])
         self._phi = np.zeros(self.basis.size)

@@ -1,8 +1,8 @@
 """Per-phase statistics of a run: a phase is a stretch of constant friction and target.
 
-summary.json reports, for each phase, the mean |heading error|, the forward speed and the mean reward
-over its last :data:`STATS_WINDOW_S`. Only the current phase keeps a window of samples; an ended
-phase keeps just its summary, so memory stays flat however long the run.
+summary.json reports, for each phase, the mean and the largest |heading error|, the forward speed and
+the mean reward over its last :data:`STATS_WINDOW_S`. Only the current phase keeps a window of
+samples; an ended phase keeps just its summary, so memory stays flat however long the run.
 """
 
 from __future__ import annotations
@@ -57,11 +57,13 @@ class PhaseStats:
         if len(rows) >= 2:
             span = rows[-1, 0] - rows[0, 0]
             out["heading_error_deg_last200"] = float(np.degrees(rows[:, 1].mean()))
+            out["max_heading_error_deg_last200"] = float(np.degrees(rows[:, 1].max()))
             out["forward_speed_mps_last200"] = float((rows[-1, 2] - rows[0, 2]) / span) if span > 0 else 0.0
             out["mean_reward_last200"] = float(rows[:, 3].mean())
             out["stats_window_s"] = float(span)
         else:
             out["heading_error_deg_last200"] = None
+            out["max_heading_error_deg_last200"] = None
             out["forward_speed_mps_last200"] = None
             out["mean_reward_last200"] = None
             out["stats_window_s"] = 0.0

@@ -147,24 +147,39 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from learning.sweep import format_reproduction, reproduction, save_results
+    from learning.sweep import adaptation, format_adaptation, format_reproduction, reproduction, save_results
 
     cfg = build_config(args)
-    results = reproduction(cfg, seeds=list(range(args.seeds)), jobs=args.jobs, runs_dir=args.runs_dir)
+    results = reproduction(
+        cfg,
+        seeds=list(range(args.seeds)),
+        jobs=args.jobs,
+        runs_dir=args.runs_dir,
+        include_no_learning=not args.no_frozen_run,
+    )
     print(format_reproduction(results))
+    if args.adaptation:
+        rows = adaptation(cfg, results, jobs=args.jobs)
+        print()
+        print(format_adaptation(rows))
+        results.append({"adaptation": rows})
     if args.out:
         save_results(results, args.out)
     return 0
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from learning.sweep import STEERING_CONDITIONS, format_steering, save_results, steering_sweep
+    from learning.sweep import format_steering, parse_condition, save_results, steering_sweep
 
     cfg = build_config(args)
-    conditions = args.conditions.split(",")
-    unknown = [c for c in conditions if c not in STEERING_CONDITIONS]
-    if unknown:
-        raise ConfigError(f"--conditions: unknown {unknown}; choose from {', '.join(STEERING_CONDITIONS)}")
+    conditions = [c for c in args.conditions.split(",") if c.strip()]
+    if args.frictions is not None:
+        conditions = [f"mu{mu:g}" for mu in args.frictions]
+    for name in conditions:
+        try:
+            parse_condition(name)
+        except ValueError as exc:
+            raise ConfigError(f"--conditions: {exc}") from None
     results = steering_sweep(
         cfg,
         conditions,
@@ -174,6 +189,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         switch_s=args.switch_s,
         jobs=args.jobs,
         runs_dir=args.runs_dir,
+        offsets_deg=list(args.offsets) if args.offsets is not None else None,
     )
     print(format_steering(results, args.offset_deg))
     if args.out:
@@ -254,11 +270,32 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     p.add_argument("--runs-dir", default=None, metavar="DIR", help="also keep each run's folder")
     p.add_argument("--out", metavar="FILE.json", help="write raw results")
+    p.add_argument("--no-frozen-run", action="store_true", help="skip the run with learning disabled")
+    p.add_argument(
+        "--adaptation",
+        action="store_true",
+        help="also evaluate each run's policy before the friction change and its final one, frozen, "
+        "at the final friction (does adapting pay?)",
+    )
     add_config_flags(p)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("sweep", help="robust-steering sweep: 45 deg off, both sides, seeds")
-    p.add_argument("--conditions", default="mu1.0,mu0.1,switch1.0to0.1,switch0.1to1.0")
+    p.add_argument(
+        "--conditions",
+        default="mu1.0,mu0.1,switch1.0to0.1,switch0.1to1.0",
+        help="muF (constant friction F) or switchFtoG (friction switch and re-target), comma-separated",
+    )
+    p.add_argument(
+        "--frictions", type=_float_list, default=None, metavar="MU,MU,...", help="a grid: muF for each F"
+    )
+    p.add_argument(
+        "--offsets",
+        type=_float_list,
+        default=None,
+        metavar="D,D,...",
+        help="signed start offsets from the target (deg); default +-offset-deg",
+    )
     p.add_argument("--seeds", type=int, default=5, help="number of seeds (0..N-1); x2 sides")
     p.add_argument("--offset-deg", type=_finite_float, default=45.0)
     p.add_argument(

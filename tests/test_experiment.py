@@ -75,8 +75,14 @@ def test_events_and_summary(short_run):
     assert phases[0]["start_s"] == 0.0 and phases[1]["start_s"] == pytest.approx(6.0)
     for p in phases:
         assert len(p["final_weights"]) == 3
-        for key in ("heading_error_deg_last200", "forward_speed_mps_last200", "mean_reward_last200"):
+        for key in (
+            "heading_error_deg_last200",
+            "max_heading_error_deg_last200",
+            "forward_speed_mps_last200",
+            "mean_reward_last200",
+        ):
             assert math.isfinite(p[key])
+        assert p["max_heading_error_deg_last200"] >= p["heading_error_deg_last200"]
 
 
 def test_same_seed_same_metrics(tmp_path):
