@@ -22,7 +22,6 @@ over the whole range) are in :func:`gait_checks`.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,6 +29,7 @@ import numpy as np
 
 from learning import features as feat
 from learning.config import ExperimentConfig
+from learning.pool import map_jobs
 
 SCAN_FRICTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0, 2.0)
 """Frictions of the default scan: from ice-like to rubber on rough concrete."""
@@ -137,10 +137,7 @@ def gait_scan(
 ) -> list[dict[str, Any]]:
     """Measure every run (in ``jobs`` processes); one row each, in order."""
     tasks = [(cfg, r, seconds, settle_s) for r in (runs if runs is not None else scan_runs())]
-    if jobs <= 1:
-        return [_measure(t) for t in tasks]
-    with mp.get_context("spawn").Pool(jobs) as pool:
-        return list(pool.map(_measure, tasks))
+    return map_jobs(_measure, tasks, jobs)
 
 
 def best_common_drive(rows: list[dict[str, Any]]) -> dict[float, float]:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing as mp
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import Any
 
 from learning.config import ExperimentConfig, check_friction
 from learning.experiment import run_experiment
+from learning.pool import map_jobs
 
 HEADING_TOLERANCE_DEG = 10.0
 """Success: mean |heading error| over the last 200 s at most this."""
@@ -118,14 +118,6 @@ def _run_one(args: tuple[ExperimentConfig, str | None, dict[str, Any]]) -> dict[
     return {**tags, "summary": summary}
 
 
-def _map(jobs: int, tasks: list) -> list[dict[str, Any]]:
-    if jobs <= 1:
-        return [_run_one(t) for t in tasks]
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(jobs) as pool:
-        return list(pool.imap(_run_one, tasks))
-
-
 def steering_sweep(
     base: ExperimentConfig,
     conditions: list[str],
@@ -153,7 +145,7 @@ def steering_sweep(
                     "side": 1 if offset >= 0 else -1,
                 }
                 tasks.append((cfg, runs_dir, tags))
-    results = _map(jobs, tasks)
+    results = map_jobs(_run_one, tasks, jobs)
     for r in results:
         last = r["summary"]["phases"][-1]
         err = last["heading_error_deg_last200"]
@@ -221,7 +213,7 @@ def reproduction(
     if include_no_learning:
         frozen = replace(base, seed=seeds[0], learner=replace(base.learner, learning=False))
         tasks.append((frozen, runs_dir, {"seed": seeds[0], "learning": False}))
-    return _map(jobs, tasks)
+    return map_jobs(_run_one, tasks, jobs)
 
 
 def evaluate_policy(
@@ -280,11 +272,7 @@ def adaptation(
         mu = friction if friction is not None else phases[-1]["friction"]
         for which in (phases[0], phases[-1]):
             tasks.append((base, which["final_weights"], mu, r["seed"], settle_s, seconds))
-    if jobs <= 1:
-        evaluated = [_evaluate_one(t) for t in tasks]
-    else:
-        with mp.get_context("spawn").Pool(jobs) as pool:
-            evaluated = list(pool.map(_evaluate_one, tasks))
+    evaluated = map_jobs(_evaluate_one, tasks, jobs)
     out = []
     for i, r in enumerate(runs):
         phases = r["summary"]["phases"]

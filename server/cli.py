@@ -60,7 +60,7 @@ def _optional_float(text: str) -> float | None:
 
 
 def _float_pair(text: str) -> list[float]:
-    return [_finite_float(part) for part in text.split(",")]
+    return list(_float_list(text))  # its length is checked by the config validator
 
 
 def _flag_kind(f: ConfigField) -> tuple[dict, str]:

@@ -52,16 +52,24 @@ def status(base: str) -> dict[str, Any]:
     return get_json(base, "/api/status")
 
 
-def wait_status(base: str, predicate: Callable[[dict], bool], timeout_s: float = 30.0) -> dict[str, Any]:
-    """Poll the status until ``predicate`` holds; AssertionError (with the last status) on timeout."""
+def wait_until(
+    fetch: Callable[[], dict[str, Any]], predicate: Callable[[dict], bool], timeout_s: float = 30.0
+) -> dict[str, Any]:
+    """Poll ``fetch()`` until ``predicate`` holds for what it returns; AssertionError (with the last
+    answer) on timeout."""
     deadline = time.monotonic() + timeout_s
     st: dict[str, Any] = {}
     while time.monotonic() < deadline:
-        st = status(base)
+        st = fetch()
         if predicate(st):
             return st
-        time.sleep(0.05)
+        time.sleep(0.03)
     raise AssertionError(f"status never matched: {st}")
+
+
+def wait_status(base: str, predicate: Callable[[dict], bool], timeout_s: float = 30.0) -> dict[str, Any]:
+    """Poll ``GET /api/status`` until ``predicate`` holds (see :func:`wait_until`)."""
+    return wait_until(lambda: status(base), predicate, timeout_s)
 
 
 def start_server(

@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ from hypothesis import settings
 
 from server.app import Settings, create_app
 from server.bench import CHROMIUM, CHROMIUM_ARGS
-from server.served import start_server, stop_server
+from server.served import start_server, stop_server, wait_until
 
 BASE = "http://127.0.0.1"
 
@@ -71,14 +70,7 @@ def app_client(tmp_path_factory) -> Iterator[Callable[..., TestClient]]:
 
 def wait_for_status(client: TestClient, predicate: Callable[[dict], bool], timeout_s: float = 30.0) -> dict:
     """Poll a TestClient's /api/status until ``predicate`` holds (AssertionError on timeout)."""
-    deadline = time.monotonic() + timeout_s
-    st: dict = {}
-    while time.monotonic() < deadline:
-        st = client.get("/api/status").json()
-        if predicate(st):
-            return st
-        time.sleep(0.02)
-    raise AssertionError(f"status never matched; last {st}")
+    return wait_until(lambda: client.get("/api/status").json(), predicate, timeout_s)
 
 
 @pytest.fixture(scope="module")
