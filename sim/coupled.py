@@ -21,6 +21,8 @@ Sign conventions (see README):
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import mujoco
@@ -33,16 +35,27 @@ from sim.model import SnakeModelConfig, build_mjcf
 
 @dataclass(frozen=True)
 class MuscleConfig:
-    """Gains of the muscle law eq. (1). Torques in N m, angles in rad."""
+    """Gains of the muscle law eq. (1). Torques in N m, angles in rad.
 
-    k_m: float = 0.5
-    """K_m: gain of the active term on MN_L - MN_R (N m per unit MN output)."""
-    k_s: float = 0.3
-    """K_s: stiffness gain, multiplied by the co-contraction MN_L + MN_R + S_i (N m / rad)."""
-    tonic_stiffness: float = 0.1
-    """S_i: tonic stiffness, the same for every joint (in MN-output units)."""
-    k_d: float = 0.05
-    """K_d: damping (N m s / rad)."""
+    Chosen from a scan over the friction range (README "The gait across frictions"): with the
+    earlier 0.5 / 0.3 the muscles could not bend the mid-body against the wheels' sideways grip at
+    friction >= 0.7, and steering weakened and then reversed as the floor got grippier.
+    """
+
+    k_m: float = 1.6
+    """K_m: gain of the active term on MN_L - MN_R (N m per unit MN output). Strong enough that the
+    travelling wave reaches the tail up to friction 1 (every joint >= 0.1 rad)."""
+    k_s: float = 0.96
+    """K_s: stiffness gain, multiplied by the co-contraction MN_L + MN_R + S_i (N m / rad). With
+    K_s / K_m = 0.6 more left drive turns left at every friction from 0.05 to 2; a stiffer ratio
+    (1.2 and above) reversed the steering on slippery floors."""
+    tonic_stiffness: float = 0.6
+    """S_i: tonic stiffness, the same for every joint (in MN-output units). It holds the mean body
+    shape straight: with 0.1 the symmetric gait spun at friction 0.2-0.4."""
+    k_d: float = 0.0
+    """K_d: damping (N m s / rad), integrated explicitly (from the velocity before the step). The
+    damping the gait needs (0.32) lives in ``SnakeModelConfig.joint_damping`` instead, the same
+    -K_d dq/dt torque integrated implicitly by MuJoCo: explicitly, 0.1 already diverged."""
 
     def __post_init__(self) -> None:
         for name in ("k_m", "k_s", "tonic_stiffness", "k_d"):
@@ -89,6 +102,19 @@ ACC_HEAD_VX, ACC_HEAD_ABS_VY, ACC_TAU_SQ, ACC_STEPS = range(4)
 
 
 @numba.njit(cache=True, nogil=True)
+def head_centre_velocity(
+    vx_tip: float, vy_tip: float, yaw_rad: float, omega_rad_s: float, half_length_m: float
+) -> tuple[float, float]:
+    """World velocity (m/s) of the head link's centre, eq. (9)'s x-dot_1, y-dot_1, from the velocity
+    of its front tip (where the root joints sit, qvel[0:2]) and the head's yaw rate: the centre lies
+    ``half_length_m`` behind the tip along the link, so v_c = v_tip + omega z x r."""
+    return (
+        vx_tip + omega_rad_s * half_length_m * math.sin(yaw_rad),
+        vy_tip - omega_rad_s * half_length_m * math.cos(yaw_rad),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
 def _coupled_step(
     state: np.ndarray,
     u: np.ndarray,
@@ -112,11 +138,16 @@ def _coupled_step(
     acc: np.ndarray,
     target_cos: float,
     target_sin: float,
+    yaw_qadr: int,
+    yaw_dadr: int,
+    head_half_m: float,
 ) -> None:
     """One physics step's worth of CPG + muscle law: advance the CPG, write the motor controls.
 
-    Also accumulates, for the interval, the head's velocity in the target frame (qvel[0:2] is the head
-    link's world velocity: its root slides) and sum_i tau_i^2, the terms of reward eq. (9).
+    Also accumulates, for the interval, the terms of reward eq. (9): sum_i tau_i^2 and the velocity
+    of the head link's centre in the target frame. qvel[0:2] is the world velocity of the head link's
+    origin, its front tip (the root slides there); the centre lies ``head_half_m`` behind it along the
+    link, so it moves at v + omega x r.
     """
     for _ in range(substeps):
         cpg_mod.step(state, u, csum, drive_left, drive_right, decay_d, decay_a, inv_count, extra_drive, reach)
@@ -126,6 +157,7 @@ def _coupled_step(
     k_s = gains[1]
     s_tonic = gains[2]
     k_d = gains[3]
+    joint_damping = gains[4]
     tau_sq = 0.0
     for j in range(joint_qadr.shape[0]):
         seg = joint_segment[j]
@@ -136,9 +168,10 @@ def _coupled_step(
         tau = k_m * (mn_l - mn_r) + k_s * (mn_l + mn_r + s_tonic) * q + k_d * dq  # eq. (1)
         torque[j] = tau
         ctrl[j] = -tau
-        tau_sq += tau * tau
-    vx = qvel[0]
-    vy = qvel[1]
+        # The muscle's whole torque, for the reward: with the damping MuJoCo applies at the joint.
+        tau_muscle = tau + joint_damping * dq
+        tau_sq += tau_muscle * tau_muscle
+    vx, vy = head_centre_velocity(qvel[0], qvel[1], qpos[yaw_qadr], qvel[yaw_dadr], head_half_m)
     along = vx * target_cos + vy * target_sin
     across = -vx * target_sin + vy * target_cos
     acc[ACC_HEAD_VX] += along
@@ -152,11 +185,12 @@ class IntervalResult:
     """What happened during one control interval (means over its physics steps)."""
 
     head_velocity_along_mps: float
-    """Mean head-link velocity along the target direction (eq. (9)'s x-dot_1)."""
+    """Mean velocity of the head link's centre along the target direction (eq. (9)'s x-dot_1)."""
     head_speed_across_abs_mps: float
-    """Mean of |head-link velocity perpendicular to the target| (eq. (9)'s |y-dot_1|)."""
+    """Mean of |velocity of the head link's centre across the target| (eq. (9)'s |y-dot_1|)."""
     torque_sq_sum: float
-    """Mean over the interval of sum_i tau_i^2 (N^2 m^2)."""
+    """Mean over the interval of sum_i tau_i^2 (N^2 m^2), tau_i eq. (1)'s whole torque (its damping
+    term included, wherever it is integrated)."""
 
 
 class NumericalFault(RuntimeError):
@@ -207,10 +241,13 @@ class CoupledSystem:
                 for side in ("left", "right")
             ]
         )
-        self.root_yaw_qadr = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_yaw")]
+        root_yaw = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_yaw")
+        self.root_yaw_qadr = int(m.jnt_qposadr[root_yaw])
+        self.root_yaw_dadr = int(m.jnt_dofadr[root_yaw])
         self._cpg_params = cpg_mod.kernel_params(c.cpg, c.model.timestep_s / c.cpg_substeps)
         self._gains = np.array(
-            [c.muscle.k_m, c.muscle.k_s, c.muscle.tonic_stiffness, c.muscle.k_d], dtype=float
+            [c.muscle.k_m, c.muscle.k_s, c.muscle.tonic_stiffness, c.muscle.k_d, c.model.joint_damping],
+            dtype=float,
         )
         self._u = np.zeros((c.cpg.n_segments, 2, cpg_mod.N_TYPES))
         self._csum = np.zeros((c.cpg.n_segments + 1, 2, 3))
@@ -294,6 +331,7 @@ class CoupledSystem:
         step = mujoco.mj_step
         kernel = _coupled_step
         args_state = self.cpg_state
+        half_link = 0.5 * self.cfg.model.link_length_m
         for _ in range(self.cfg.steps_per_control):
             kernel(
                 args_state,
@@ -318,6 +356,9 @@ class CoupledSystem:
                 acc,
                 self._target_cos,
                 self._target_sin,
+                self.root_yaw_qadr,
+                self.root_yaw_dadr,
+                half_link,
             )
             step(m, d)
         self.time_s += self.cfg.control_interval_s

@@ -49,12 +49,19 @@ class SnakeModelConfig:
     """Mass of one wheel."""
     wheel_track_half_m: float = 0.028
     """Lateral distance of each wheel centre from the link's axis."""
+    wheel_position: float = 0.5
+    """Where each link's axle sits, as a fraction of the link length behind its front end (0.5: the
+    link's centre)."""
     wheel_armature: float = 1e-5
     """Rotor inertia added to each wheel hinge (kg m^2); keeps the wheel spin well conditioned."""
     joint_range_rad: float = 1.5707963267948966
     """Symmetric limit of each yaw joint (+-90 deg)."""
-    joint_damping: float = 0.0
-    """Passive damping of the yaw joints (N m s/rad). Damping is eq. (1)'s K_d term instead."""
+    joint_damping: float = 0.32
+    """Damping of the yaw joints (N m s/rad): eq. (1)'s K_d dq/dt term, integrated implicitly by
+    MuJoCo (stable at this strength, where the explicit K_d diverged). With 0.25 the heading of the
+    noisy symmetric crawl wandered twice as fast at friction 0.4-0.5 (10 s turn rates up to 4.4 deg/s
+    RMS against 1.7) and the learner lost the target there; 0.35 with K_m 1.5 stopped the wave short
+    of the tail at friction 1 (README "The gait across frictions")."""
     joint_armature: float = 1e-4
     """Rotor inertia added to each yaw joint (kg m^2)."""
     timestep_s: float = 0.004
@@ -85,6 +92,8 @@ class SnakeModelConfig:
             value = getattr(self, name)
             if not (value > 0 and value < float("inf")):
                 raise ValueError(f"{name}: must be a positive finite number, got {value!r}")
+        if not 0.0 <= self.wheel_position <= 1.0:
+            raise ValueError(f"wheel_position: must be in [0, 1], got {self.wheel_position!r}")
 
 
 def build_mjcf(cfg: SnakeModelConfig) -> str:
@@ -95,7 +104,7 @@ def build_mjcf(cfg: SnakeModelConfig) -> str:
     ``wheel_{i}_left`` / ``wheel_{i}_right`` and the floor geom ``floor``.
     """
     length = cfg.link_length_m
-    half = length / 2
+    axle = length * cfg.wheel_position
     z0 = cfg.wheel_radius_m  # link axis height when the wheels rest on the floor
     joint_range_deg = cfg.joint_range_rad * 180.0 / 3.141592653589793
 
@@ -104,7 +113,7 @@ def build_mjcf(cfg: SnakeModelConfig) -> str:
         for side, sign in (("left", 1.0), ("right", -1.0)):
             y = sign * cfg.wheel_track_half_m
             out.append(
-                f'{indent}<body name="wheel_{i}_{side}" pos="{-half:.6g} {y:.6g} 0">\n'
+                f'{indent}<body name="wheel_{i}_{side}" pos="{-axle:.6g} {y:.6g} 0">\n'
                 f'{indent}  <joint name="wheel_{i}_{side}" type="hinge" axis="0 1 0" '
                 f'armature="{cfg.wheel_armature:.6g}"/>\n'
                 f'{indent}  <geom name="wheel_{i}_{side}" class="wheel"/>\n'

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from learning.features import body_heading
-from sim.coupled import CoupledConfig, CoupledSystem
+from sim.coupled import CoupledConfig, CoupledSystem, head_centre_velocity
 from sim.model import SnakeModelConfig
 
 
@@ -141,3 +141,22 @@ def test_numerical_faults_are_detected_within_one_control_step(bad_gain):
     s._gains[0] = bad_gain  # fault injection: the muscle law's K_m
     with pytest.raises(NumericalFault):
         s.advance(0.5, 0.5)
+
+
+def test_reward_velocity_is_the_head_links_centre():
+    """Eq. (9)'s x-dot_1, y-dot_1 are the head link's centre velocity (MuJoCo's own velocity of the
+    link's centre of mass, which is its centre), not the front tip's, where the root joints sit."""
+    system = CoupledSystem()
+    system.reset()
+    crawl(system, 0.6, 0.4, 3.0)  # turning: the tip swings relative to the centre
+    m, d = system.model, system.data
+    mujoco.mj_forward(m, d)
+    head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "link_0")
+    vel = np.zeros(6)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, head, vel, 0)  # (rot, lin), world frame
+    yaw = system.root_yaw_qadr
+    centre = head_centre_velocity(
+        d.qvel[0], d.qvel[1], d.qpos[yaw], d.qvel[system.root_yaw_dadr], system.cfg.model.link_length_m / 2
+    )
+    assert centre == pytest.approx(tuple(vel[3:5]), abs=1e-9)
+    assert np.hypot(*(d.qvel[0:2] - vel[3:5])) > 1e-3  # the tip's velocity is another

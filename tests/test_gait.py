@@ -1,7 +1,7 @@
 """The open-loop gait scan (`snakecpg gait`): what it measures, its criteria, and its JSON.
 
-The whole scan over the friction range is a command (README "Open-loop gait"); here one friction's
-physics is checked, and the criteria logic on made-up rows."""
+The whole scan over the friction range is a command (README "Open-loop gait"); here the criteria are
+checked on the physics at three frictions, and the criteria logic on made-up rows."""
 
 import json
 import subprocess
@@ -13,21 +13,36 @@ from learning.config import ExperimentConfig
 from learning.gait import GaitRun, best_common_drive, gait_checks, gait_scan, grips_then_slips
 
 
-def test_at_friction_0_1_the_snake_crawls_straight_and_turns_toward_the_stronger_drive():
-    rows = gait_scan(
-        ExperimentConfig(),
-        [GaitRun(0.1, 0.5, 0.5), GaitRun(0.1, 0.6, 0.4), GaitRun(0.1, 0.4, 0.6)],
-        seconds=20.0,
-        settle_s=5.0,
-        jobs=1,
-    )
-    straight, left, right = rows
-    assert straight["speed_mps"] > 0.1 and abs(straight["turn_deg_s"]) <= 1.0
-    assert left["turn_deg_s"] > 1.0 and right["turn_deg_s"] < -1.0  # counter-clockwise is left
-    assert len(straight["joint_amplitude_rad"]) == 9 and min(straight["joint_amplitude_rad"]) > 0
+FRICTIONS = (0.1, 0.4, 2.0)
+"""Slippery, the fastest (and least stable) middle, and grippier than rubber on concrete."""
+
+
+@pytest.fixture(scope="module")
+def rows():
+    runs = []
+    for mu in (*FRICTIONS, 1.0):
+        runs.append(GaitRun(mu, 0.5, 0.5))
+        if mu in FRICTIONS:
+            runs += [GaitRun(mu, 0.5 + d / 2, 0.5 - d / 2) for d in (-0.3, -0.1, 0.1, 0.3)]
+    return gait_scan(ExperimentConfig(), runs, seconds=30.0, settle_s=5.0, jobs=2)
+
+
+@pytest.mark.parametrize("mu", FRICTIONS)
+def test_the_gait_is_a_snakes_at_this_friction(rows, mu):
+    """Forward (> 0.1 m/s) and straight (|turn| <= 1 deg/s) with symmetric drive; the wave reaches the
+    tail (every joint >= 0.1 rad at friction <= 1); no joint near its limit; more left drive turns left,
+    more so for a larger difference (the same to the right). The whole scan is `snakecpg gait`."""
+    checks = gait_checks([r for r in rows if r["friction"] == mu], ExperimentConfig().system.model.joint_range_rad)
+    assert all(checks[mu].values()), (mu, checks[mu])
+    straight = next(r for r in rows if r["friction"] == mu and r["u_ln"] == r["u_rn"])
     assert straight["sum_tau2"] > 0 and straight["lateral_slip"] > 0
     # The reward eq. (9) of the aligned crawl: its forward speed less the across speed and energy.
     assert straight["reward"] < straight["speed_mps"]
+
+
+def test_it_grips_then_slips(rows):
+    """A wheeled snake is pushed by its wheels' sideways grip: faster at friction 1 than at 0.1."""
+    assert grips_then_slips(rows) is True
 
 
 def row(mu, u_l, u_r, speed=0.5, turn=0.0, amp=0.2, qmax=0.5, reward=0.0):
