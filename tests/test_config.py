@@ -2,7 +2,9 @@
 
 import pytest
 
+from learning.agent import LearnerConfig
 from learning.config import ConfigError, ExperimentConfig, from_dict, load_toml, parse_schedule
+from sim.coupled import MuscleConfig
 
 
 def test_defaults_are_the_papers_experiment():
@@ -18,7 +20,7 @@ def test_partial_nested_dict_overrides_only_what_it_names():
         ExperimentConfig, {"seed": 3, "learner": {"sigma": 0.08}, "system": {"muscle": {"k_m": 0.4}}}
     )
     assert cfg.seed == 3 and cfg.learner.sigma == 0.08 and cfg.system.muscle.k_m == 0.4
-    assert cfg.learner.gamma == 0.98 and cfg.system.muscle.k_s == 0.3
+    assert cfg.learner.gamma == LearnerConfig().gamma and cfg.system.muscle.k_s == MuscleConfig().k_s
 
 
 @pytest.mark.parametrize(

@@ -32,7 +32,9 @@ def test_the_gait_is_a_snakes_at_this_friction(rows, mu):
     """Forward (> 0.1 m/s) and straight (|turn| <= 1 deg/s) with symmetric drive; the wave reaches the
     tail (every joint >= 0.1 rad at friction <= 1); no joint near its limit; more left drive turns left,
     more so for a larger difference (the same to the right). The whole scan is `snakecpg gait`."""
-    checks = gait_checks([r for r in rows if r["friction"] == mu], ExperimentConfig().system.model.joint_range_rad)
+    checks = gait_checks(
+        [r for r in rows if r["friction"] == mu], ExperimentConfig().system.model.joint_range_rad
+    )
     assert all(checks[mu].values()), (mu, checks[mu])
     straight = next(r for r in rows if r["friction"] == mu and r["u_ln"] == r["u_rn"])
     assert straight["sum_tau2"] > 0 and straight["lateral_slip"] > 0
