@@ -22,7 +22,6 @@ Sign conventions (see README):
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 
 import mujoco

@@ -12,7 +12,6 @@ import pytest
 from learning.config import ExperimentConfig
 from learning.gait import GaitRun, best_common_drive, gait_checks, gait_scan, grips_then_slips
 
-
 FRICTIONS = (0.1, 0.4, 2.0)
 """Slippery, the fastest (and least stable) middle, and grippier than rubber on concrete."""
 
