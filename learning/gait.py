@@ -17,6 +17,10 @@ each run reports, over the next ``seconds``:
 
 The criteria a snake's gait must meet (tested at three frictions in tests/test_gait.py, scanned here
 over the whole range) are in :func:`gait_checks`.
+
+``snakecpg gait --wander`` adds :func:`heading_wander`: how far the straight crawl's heading wanders
+under the learner's exploration noise, the plant disturbance the learner has to correct (it picked
+the gait's damping, README "How the gait's gains were chosen").
 """
 
 from __future__ import annotations
@@ -112,6 +116,74 @@ def measure(
 
 def _measure(args: tuple[ExperimentConfig, GaitRun, float, float]) -> dict[str, Any]:
     return measure(*args)
+
+
+WANDER_WINDOW_S = 10.0
+"""Length of the windows whose turn rates :func:`heading_wander` summarises (s)."""
+
+
+def heading_wander(
+    cfg: ExperimentConfig, friction: float, seed: int, seconds: float = 150.0, settle_s: float = 10.0
+) -> dict[str, Any]:
+    """The straight crawl under exploration noise, without learning: drives ``drive_offset`` +
+    N(0, ``learner.sigma``) drawn afresh every control step (one generator seeded with ``seed``;
+    clipped to the CPG's range as the learner's are). After ``settle_s``, ``wander_deg_s`` is the
+    root mean square of the heading's turn rate over consecutive WANDER_WINDOW_S windows (deg/s):
+    about 0 for a snake that keeps its heading, large for one that random-walks or spins."""
+    from learning.agent import DRIVE_CEILING, DRIVE_FLOOR
+    from sim.coupled import CoupledSystem
+
+    system = CoupledSystem(cfg.system)
+    system.reset(heading_rad=0.0, target_heading_rad=0.0)
+    system.set_friction(friction)
+    rng = np.random.default_rng(seed)
+    sigma, u0 = cfg.learner.sigma, cfg.learner.drive_offset
+    dt = cfg.system.control_interval_s
+    n_settle, n = int(round(settle_s / dt)), int(round((settle_s + seconds) / dt))
+    per_window = int(round(WANDER_WINDOW_S / dt))
+    headings = []
+    for k in range(n):
+        noise = rng.standard_normal(2) * sigma
+        u_l, u_r = (min(max(u0 + x, DRIVE_FLOOR), DRIVE_CEILING) for x in noise)
+        system.advance(u_l, u_r)
+        if k >= n_settle - 1 and (k - n_settle + 1) % per_window == 0:
+            headings.append(feat.body_heading(system.link_positions()))
+    rates = np.degrees(np.diff(np.unwrap(headings))) / WANDER_WINDOW_S
+    return {
+        "friction": friction,
+        "seed": seed,
+        "sigma": sigma,
+        "wander_deg_s": float(np.sqrt(np.mean(rates**2))),
+        "largest_turn_deg_s": float(np.abs(rates).max()),
+    }
+
+
+def _wander(args: tuple[ExperimentConfig, float, int, float]) -> dict[str, Any]:
+    return heading_wander(*args)
+
+
+def wander_scan(
+    cfg: ExperimentConfig, frictions: tuple[float, ...], seeds: int = 2, seconds: float = 150.0, jobs: int = 2
+) -> list[dict[str, Any]]:
+    """:func:`heading_wander` for every friction and seeds 0..seeds-1, in order."""
+    return map_jobs(_wander, [(cfg, mu, seed, seconds) for mu in frictions for seed in range(seeds)], jobs)
+
+
+def format_wander(rows: list[dict[str, Any]]) -> str:
+    """The worst seed per friction, as one table."""
+    worst: dict[float, dict[str, Any]] = {}
+    for r in rows:
+        if r["friction"] not in worst or r["wander_deg_s"] > worst[r["friction"]]["wander_deg_s"]:
+            worst[r["friction"]] = r
+    sigma = rows[0]["sigma"] if rows else float("nan")
+    lines = [
+        f"Heading wander of the straight crawl under exploration noise (sigma {sigma:g}, no learning):",
+        f"RMS of {WANDER_WINDOW_S:g} s turn rates, worst of {len({r['seed'] for r in rows})} seeds",
+        f"{'mu':>5} {'wander (deg/s)':>15} {'largest (deg/s)':>16}",
+    ]
+    for mu, r in worst.items():
+        lines.append(f"{mu:>5g} {r['wander_deg_s']:>15.2f} {r['largest_turn_deg_s']:>16.2f}")
+    return "\n".join(lines)
 
 
 def scan_runs(

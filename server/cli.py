@@ -214,7 +214,7 @@ def _float_list(text: str) -> tuple[float, ...]:
 
 def cmd_gait(args: argparse.Namespace) -> int:
     from learning.config import check_friction
-    from learning.gait import format_gait, gait_scan, scan_runs
+    from learning.gait import format_gait, format_wander, gait_scan, scan_runs, wander_scan
 
     cfg = build_config(args)
     for mu in args.frictions:
@@ -224,10 +224,17 @@ def cmd_gait(args: argparse.Namespace) -> int:
             raise ConfigError(f"--frictions: {exc}") from None
     runs = scan_runs(args.frictions, args.differences, args.common)
     rows = gait_scan(cfg, runs, seconds=args.seconds, settle_s=args.settle_s, jobs=args.jobs)
+    wander = (
+        wander_scan(cfg, args.frictions, seeds=2, seconds=args.wander_seconds, jobs=args.jobs)
+        if args.wander
+        else None
+    )
     if args.json:
-        print(json.dumps({"rows": rows}))
+        print(json.dumps({"rows": rows} | ({"wander": wander} if wander is not None else {})))
     else:
         print(format_gait(rows, cfg.system.model.joint_range_rad))
+        if wander is not None:
+            print("\n" + format_wander(wander))
     return 0
 
 
@@ -334,6 +341,15 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--settle-s", type=_finite_float, default=5.0, help="left out at the start (sim s)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     p.add_argument("--json", action="store_true", help='one JSON object {"rows": [...]} instead of the table')
+    p.add_argument(
+        "--wander",
+        action="store_true",
+        help="also: how far the straight crawl's heading wanders under the exploration noise "
+        '(per friction, seeds 0-1; JSON key "wander")',
+    )
+    p.add_argument(
+        "--wander-seconds", type=_finite_float, default=150.0, help="length of each wander run (sim s)"
+    )
     add_config_flags(p)
     p.set_defaults(func=cmd_gait)
 

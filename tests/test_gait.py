@@ -6,11 +6,19 @@ checked on the physics at three frictions, and the criteria logic on made-up row
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import pytest
 
 from learning.config import ExperimentConfig
-from learning.gait import GaitRun, best_common_drive, gait_checks, gait_scan, grips_then_slips
+from learning.gait import (
+    GaitRun,
+    best_common_drive,
+    gait_checks,
+    gait_scan,
+    grips_then_slips,
+    heading_wander,
+)
 
 FRICTIONS = (0.1, 0.4, 2.0)
 """Slippery, the fastest (and least stable) middle, and grippier than rubber on concrete."""
@@ -83,7 +91,19 @@ def test_the_criteria_say_which_property_failed():
 def test_gait_command_json_has_the_documented_fields():
     out = subprocess.run(
         [sys.executable, "-m", "server.cli", "gait", "--json", "--frictions", "0.3", "--differences", "0.2"]
-        + ["--common", "0.4", "--seconds", "2", "--settle-s", "1", "--jobs", "1"],
+        + [
+            "--common",
+            "0.4",
+            "--seconds",
+            "2",
+            "--settle-s",
+            "1",
+            "--jobs",
+            "1",
+            "--wander",
+            "--wander-seconds",
+            "20",
+        ],
         capture_output=True,
         text=True,
         timeout=120,
@@ -104,6 +124,10 @@ def test_gait_command_json_has_the_documented_fields():
             "lateral_slip",
         }
         assert r["friction"] == 0.3 and len(r["joint_amplitude_rad"]) == 9
+    assert [(w["friction"], w["seed"]) for w in doc["wander"]] == [(0.3, 0), (0.3, 1)]
+    assert all(
+        w["wander_deg_s"] >= 0 and w["sigma"] == ExperimentConfig().learner.sigma for w in doc["wander"]
+    )
 
 
 @pytest.mark.parametrize("frictions", ["0.3,11", "0,0.5", "nan"])
@@ -115,3 +139,19 @@ def test_gait_command_refuses_frictions_out_of_range(frictions):
         timeout=60,
     )
     assert bad.returncode == 2 and "--frictions" in bad.stderr
+
+
+def test_heading_wander_grows_with_the_exploration_noise():
+    """`snakecpg gait --wander`: without noise the symmetric crawl keeps its heading (the straight
+    criterion); the learner's noise, here exaggerated, makes it wander; one seeded generator."""
+    cfg = ExperimentConfig()
+
+    def wander(sigma):
+        noisy = replace(cfg, learner=replace(cfg.learner, sigma=sigma))
+        return heading_wander(noisy, 0.4, seed=0, seconds=30.0, settle_s=5.0)
+
+    quiet, loud = wander(1e-9), wander(0.1)
+    assert quiet["wander_deg_s"] <= 1.0
+    assert loud["wander_deg_s"] > 2.0 * max(quiet["wander_deg_s"], 0.5)
+    assert loud["largest_turn_deg_s"] >= loud["wander_deg_s"]
+    assert wander(0.1) == loud
