@@ -36,7 +36,7 @@ from sim.model import SnakeModelConfig, build_mjcf
 class MuscleConfig:
     """Gains of the muscle law eq. (1). Torques in N m, angles in rad.
 
-    Chosen from a scan over the friction range (README "The gait across frictions"): with the
+    Chosen from a scan over the friction range (README "How the gait's gains were chosen"): with the
     earlier 0.5 / 0.3 the muscles could not bend the mid-body against the wheels' sideways grip at
     friction >= 0.7, and steering weakened and then reversed as the floor got grippier.
     """

@@ -61,7 +61,7 @@ class SnakeModelConfig:
     MuJoCo (stable at this strength, where the explicit K_d diverged). With 0.25 the heading of the
     noisy symmetric crawl wandered twice as fast at friction 0.4-0.5 (10 s turn rates up to 4.4 deg/s
     RMS against 1.7) and the learner lost the target there; 0.35 with K_m 1.5 stopped the wave short
-    of the tail at friction 1 (README "The gait across frictions")."""
+    of the tail at friction 1 (README "How the gait's gains were chosen")."""
     joint_armature: float = 1e-4
     """Rotor inertia added to each yaw joint (kg m^2)."""
     timestep_s: float = 0.004
