@@ -102,10 +102,9 @@ class LearnerConfig:
     gamma: float = 0.98
     """gamma, eq. (2): discount per control interval."""
     lam: float = 0.7
-    """lambda, eqs. (4), (7): trace decay. 0.9 (tuned on the weak-muscled gait) lost the target at
-    friction 0.05 and 0.5 in 3 of 8 probe runs on this gait (steering grid, 800 s); 0.7 shortens
-    the traces the noisy, fast-turning middle frictions corrupt (README, item 7 of "Robust
-    steering")."""
+    """lambda, eqs. (4), (7): trace decay. 0.9 before the friction range; on the stronger gait's probe
+    grid (5 frictions x 2 starts x 2 seeds, 800 s) sigma 0.025 with lambda 0.9 steered 13 of 20,
+    with 0.7 18 of 20 (README "Making the learner robust", item 6)."""
     critic_lr: float = 0.05
     """alpha_v, eq. (5)."""
     actor_lr: float = 2e-7
@@ -113,9 +112,9 @@ class LearnerConfig:
     actor_bias_lr: float = 2e-7
     """alpha_pi for w3 (the common drive offset); the paper uses one rate for all three."""
     sigma: float = 0.025
-    """sigma, eq. (10): standard deviation of the exploration noise on each drive (fixed). With the
-    stronger muscles a drive difference turns the snake up to 10x faster at friction 0.2-0.7 than
-    before; 0.05 then shook the heading enough that 2 of 10 probe runs lost the target."""
+    """sigma, eq. (10): standard deviation of the exploration noise on each drive (fixed). 0.05
+    before the friction range: the stronger gait turns up to 7x faster per unit of drive
+    difference at friction 0.4 than at 0.05 or 2, and 0.05 made its heading wander more (item 6)."""
     s1_scale: float = 180.0 / math.pi
     """Units of s1 in the policy mean, eqs. (11)-(12): degrees by default (the paper's weight sizes,
     about 0.015, fit a per-degree s1)."""
