@@ -1,5 +1,7 @@
 """Bad configuration is rejected with a message naming the field, before anything runs."""
 
+from pathlib import Path
+
 import pytest
 
 from learning.agent import LearnerConfig
@@ -76,3 +78,12 @@ def test_toml_file(tmp_path):
     bad.write_text("seed = = 4\n")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_toml(bad)
+
+
+def test_the_first_models_config_file_loads():
+    """configs/first-model.toml (README) restores the first model's gains and learner settings."""
+    path = Path(__file__).resolve().parents[1] / "configs" / "first-model.toml"
+    cfg = from_dict(ExperimentConfig, load_toml(path))
+    muscle = cfg.system.muscle
+    assert (muscle.k_m, muscle.k_s, muscle.tonic_stiffness, muscle.k_d) == (0.5, 0.3, 0.1, 0.05)
+    assert cfg.system.model.joint_damping == 0.0 and (cfg.learner.sigma, cfg.learner.lam) == (0.05, 0.9)
