@@ -26,7 +26,7 @@ the gait's damping, README "How the gait's gains were chosen").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -125,34 +125,38 @@ WANDER_WINDOW_S = 10.0
 def heading_wander(
     cfg: ExperimentConfig, friction: float, seed: int, seconds: float = 150.0, settle_s: float = 10.0
 ) -> dict[str, Any]:
-    """The straight crawl under exploration noise, without learning: drives ``drive_offset`` +
-    N(0, ``learner.sigma``) drawn afresh every control step (one generator seeded with ``seed``;
-    clipped to the CPG's range as the learner's are). After ``settle_s``, ``wander_deg_s`` is the
-    root mean square of the heading's turn rate over consecutive WANDER_WINDOW_S windows (deg/s):
-    about 0 for a snake that keeps its heading, large for one that random-walks or spins."""
-    from learning.agent import DRIVE_CEILING, DRIVE_FLOOR
-    from sim.coupled import CoupledSystem
+    """The straight crawl under exploration noise: a training run with learning off and zero weights
+    (so its drives are ``drive_offset`` plus the learner's own noise, sigma ``learner.sigma``, drawn
+    by the run's generator seeded with ``seed``), aligned with the target, at constant friction.
+    After ``settle_s``, ``wander_deg_s`` is the root mean square of the heading's turn rate over
+    consecutive WANDER_WINDOW_S windows (deg/s): about 0 for a snake that keeps its heading, large
+    for one that random-walks or spins."""
+    from learning.experiment import Trainer
 
-    system = CoupledSystem(cfg.system)
-    system.reset(heading_rad=0.0, target_heading_rad=0.0)
-    system.set_friction(friction)
-    rng = np.random.default_rng(seed)
-    sigma, u0 = cfg.learner.sigma, cfg.learner.drive_offset
+    run = replace(
+        cfg,
+        seed=seed,
+        duration_s=settle_s + seconds,
+        friction_schedule=((0.0, friction),),
+        target_schedule=(),
+        initial_heading_deg=None,
+        learner=replace(cfg.learner, learning=False, initial_weights=(0.0, 0.0, 0.0)),
+    )
+    trainer = Trainer(run, plots=False)
     dt = cfg.system.control_interval_s
-    n_settle, n = int(round(settle_s / dt)), int(round((settle_s + seconds) / dt))
-    per_window = int(round(WANDER_WINDOW_S / dt))
+    n_settle, per_window = int(round(settle_s / dt)), int(round(WANDER_WINDOW_S / dt))
     headings = []
-    for k in range(n):
-        noise = rng.standard_normal(2) * sigma
-        u_l, u_r = (min(max(u0 + x, DRIVE_FLOOR), DRIVE_CEILING) for x in noise)
-        system.advance(u_l, u_r)
-        if k >= n_settle - 1 and (k - n_settle + 1) % per_window == 0:
-            headings.append(feat.body_heading(system.link_positions()))
+    k = 0
+    while not trainer.finished:
+        rec = trainer.step()
+        k += 1
+        if k >= n_settle and (k - n_settle) % per_window == 0:
+            headings.append(rec.heading_rad)
     rates = np.degrees(np.diff(np.unwrap(headings))) / WANDER_WINDOW_S
     return {
         "friction": friction,
         "seed": seed,
-        "sigma": sigma,
+        "sigma": cfg.learner.sigma,
         "wander_deg_s": float(np.sqrt(np.mean(rates**2))),
         "largest_turn_deg_s": float(np.abs(rates).max()),
     }

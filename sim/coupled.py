@@ -243,6 +243,8 @@ class CoupledSystem:
         root_yaw = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_yaw")
         self.root_yaw_qadr = int(m.jnt_qposadr[root_yaw])
         self.root_yaw_dadr = int(m.jnt_dofadr[root_yaw])
+        self._head_half_m = 0.5 * c.model.link_length_m
+        """The head link's centre lies this far behind its origin (eq. (9)'s velocities)."""
         self._cpg_params = cpg_mod.kernel_params(c.cpg, c.model.timestep_s / c.cpg_substeps)
         self._gains = np.array(
             [c.muscle.k_m, c.muscle.k_s, c.muscle.tonic_stiffness, c.muscle.k_d, c.model.joint_damping],
@@ -330,7 +332,6 @@ class CoupledSystem:
         step = mujoco.mj_step
         kernel = _coupled_step
         args_state = self.cpg_state
-        half_link = 0.5 * self.cfg.model.link_length_m
         for _ in range(self.cfg.steps_per_control):
             kernel(
                 args_state,
@@ -357,7 +358,7 @@ class CoupledSystem:
                 self._target_sin,
                 self.root_yaw_qadr,
                 self.root_yaw_dadr,
-                half_link,
+                self._head_half_m,
             )
             step(m, d)
         self.time_s += self.cfg.control_interval_s
