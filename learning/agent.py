@@ -123,6 +123,9 @@ class LearnerConfig:
     difference saturates anyway; a large one-signed s1 would make w1, w2 act as bias weights that
     soak up the torque-saving gradient meant for w3, and their random split then steered the wrong
     way in probes (45 deg starts)."""
+    s1_average_steps: int = 1
+    """The policy's s1 is the circular mean of the last this many control steps' s1 (1: the
+    instantaneous s1 of eqs. (11)-(12)). The critic always sees the instantaneous s1."""
     drive_offset: float = 0.5
     """The constant 0.5 of eqs. (11)-(12)."""
     drive_min: float = 0.35
@@ -133,6 +136,10 @@ class LearnerConfig:
     turn rate at friction 1 falls and then reverses (measured, README)."""
     actor_warmup_s: float = 20.0
     """Critic-only time at the start of a run before the actor's weights move."""
+    actor_delta_baseline_steps: float = 0.0
+    """Time constant (control intervals) of a running mean of delta that the actor subtracts from
+    delta in eq. (8); 0 turns it off (the paper's rule). The running mean is the one before this
+    step's delta, so it is independent of this step's noise and the gradient stays unbiased."""
     torque_cost: float = 0.25
     """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s; the paper writes 1 with torques in
     units it does not give). With c = 1 and these muscle gains the energy term (0.47 at friction 1)
@@ -159,12 +166,16 @@ class LearnerConfig:
             "drive_min": self.drive_min >= 0,
             "drive_max": self.drive_max > self.drive_min,
             "actor_warmup_s": self.actor_warmup_s >= 0,
+            "actor_delta_baseline_steps": self.actor_delta_baseline_steps == 0
+            or self.actor_delta_baseline_steps >= 1,
             "torque_cost": self.torque_cost >= 0,
         }
         for name, ok in checks.items():
             value = getattr(self, name)
             if not (ok and math.isfinite(value)):
                 raise ValueError(f"{name}: out of range: {value!r}")
+        if not (isinstance(self.s1_average_steps, int) and self.s1_average_steps >= 1):
+            raise ValueError(f"s1_average_steps: must be an integer >= 1, got {self.s1_average_steps!r}")
         if len(self.initial_weights) != 3 or not all(math.isfinite(w) for w in self.initial_weights):
             raise ValueError(f"initial_weights: must be three finite numbers, got {self.initial_weights!r}")
 
@@ -210,12 +221,28 @@ class ActorCritic:
         self._next_phi = self._phi
         self._common_bounded = False
         self._noise = np.zeros(2)
+        self._delta_mean = 0.0
+        self._s1_sin = np.zeros(cfg.s1_average_steps)
+        self._s1_cos = np.zeros(cfg.s1_average_steps)
+        self._s1_seen = 0
 
     # Policy -----------------------------------------------------------------
     def policy_input(self, s1_rad: float) -> float:
         """s1 as it enters eqs. (11)-(12): in the policy's units, saturated at +-s1_clip."""
         c = self.cfg.s1_clip
         return min(max(s1_rad * self.cfg.s1_scale, -c), c)
+
+    def policy_s1(self, s1_rad: float) -> float:
+        """Record this step's s1 and return the s1 the policy acts on (rad): the circular mean of
+        the last ``s1_average_steps`` values (fewer at the start of a run)."""
+        n = self.cfg.s1_average_steps
+        if n == 1:
+            return s1_rad
+        i = self._s1_seen % n
+        self._s1_sin[i] = math.sin(s1_rad)
+        self._s1_cos[i] = math.cos(s1_rad)
+        self._s1_seen += 1
+        return math.atan2(self._s1_sin.sum(), self._s1_cos.sum())
 
     def mean_drive(self, s1_rad: float) -> tuple[float, float]:
         """Eqs. (11)-(12): (u-bar_LN, u-bar_RN) for heading error s1 (rad)."""
@@ -233,10 +260,9 @@ class ActorCritic:
         # s(t) is usually the s(t+1) that learn() just evaluated: reuse its activations.
         self._phi = self._next_phi if features is self._next_features else self.basis(features)
         self._value = float(self.critic_weights @ self._phi)
-        self._policy_s1 = self.policy_input(features[0])
-        b_l, b_r, self._common_bounded = bound_drive(
-            *self.mean_drive(features[0]), cfg.drive_min, cfg.drive_max
-        )
+        s1 = self.policy_s1(features[0])
+        self._policy_s1 = self.policy_input(s1)
+        b_l, b_r, self._common_bounded = bound_drive(*self.mean_drive(s1), cfg.drive_min, cfg.drive_max)
         self._noise = self.rng.standard_normal(2) * cfg.sigma
         u_l = min(max(b_l + self._noise[0], DRIVE_FLOOR), DRIVE_CEILING)
         u_r = min(max(b_r + self._noise[1], DRIVE_FLOOR), DRIVE_CEILING)
@@ -277,8 +303,12 @@ class ActorCritic:
         grad = np.array([g_l * x, g_r * x, g_l + g_r])
         self.actor_trace *= decay  # eq. (7)
         self.actor_trace += grad
+        actor_delta = delta
+        if cfg.actor_delta_baseline_steps:
+            actor_delta = delta - self._delta_mean
+            self._delta_mean += (delta - self._delta_mean) / cfg.actor_delta_baseline_steps
         if cfg.learning:
             self.critic_weights += cfg.critic_lr * delta * self.critic_trace  # eq. (5)
             if actor_active:
-                self.weights += self._actor_lr * delta * self.actor_trace  # eq. (8)
+                self.weights += self._actor_lr * actor_delta * self.actor_trace  # eq. (8)
         return delta

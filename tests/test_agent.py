@@ -151,3 +151,58 @@ def test_actor_follows_the_td_error():
     left, right, _ = bound_drive(*agent.mean_drive(s[0]), cfg.drive_min, cfg.drive_max)
     assert left == pytest.approx(cfg.drive_max, abs=0.01)
     assert left - right > 0.1
+
+
+def _constant_delta_weights(baseline_steps: float, n: int = 2000) -> np.ndarray:
+    """Actor weights after n steps whose TD error is a constant 1 (a critic that never learns and
+    a reward of 1 every step): any movement is the noise's random walk scaled by delta."""
+    cfg = LearnerConfig(
+        critic_lr=0.0, actor_lr=1e-6, actor_bias_lr=1e-6, actor_delta_baseline_steps=baseline_steps
+    )
+    agent = ActorCritic(cfg, np.random.default_rng(3))
+    s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
+    for _ in range(n):
+        agent.act(s)
+        assert agent.learn(1.0, s) == pytest.approx(1.0)
+    return agent.weights.copy()
+
+
+def test_delta_baseline_removes_a_constant_critic_error():
+    """A critic that is off by a constant (before it has learned the reward's level, or after a
+    friction change) makes delta one-signed; eq. (8) then random-walks the actor with that offset.
+    The baseline subtracts delta's running mean, so the walk shrinks to the part left in the first
+    ~baseline_steps steps (measured: over 10x smaller)."""
+    plain = np.abs(_constant_delta_weights(0.0))
+    based = np.abs(_constant_delta_weights(20.0))
+    assert plain.max() > 1e-3
+    assert based.max() < 0.1 * plain.max()
+
+
+def test_delta_baseline_is_the_previous_running_mean():
+    """The actor's delta is delta minus the running mean *before* this step (so independent of this
+    step's noise); the critic's update uses delta itself."""
+    cfg = LearnerConfig(critic_lr=0.0, actor_lr=1.0, actor_bias_lr=1.0, actor_delta_baseline_steps=4.0)
+    agent = ActorCritic(cfg, np.random.default_rng(0))
+    s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
+    mean = 0.0
+    for r in (2.0, -1.0, 0.5, 3.0):
+        before = agent.weights.copy()
+        agent.act(s)
+        delta = agent.learn(r, s)
+        assert agent.weights - before == pytest.approx((delta - mean) * agent.actor_trace)
+        mean += (delta - mean) / 4.0
+
+
+def test_policy_s1_is_a_circular_mean():
+    """With s1_average_steps n the policy acts on the circular mean of the last n s1 values: across
+    the +-180 deg wrap it stays near 180 deg (an arithmetic mean would give 0), and it forgets values
+    older than n steps."""
+    agent = ActorCritic(LearnerConfig(s1_average_steps=4), np.random.default_rng(0))
+    for deg in (179.0, -179.0, 179.0):
+        got = agent.policy_s1(math.radians(deg))
+    assert abs(abs(math.degrees(got)) - 180.0) < 1.0
+    for _ in range(4):
+        got = agent.policy_s1(math.radians(10.0))
+    assert math.degrees(got) == pytest.approx(10.0)
+    plain = ActorCritic(LearnerConfig(), np.random.default_rng(0))
+    assert plain.policy_s1(0.123) == 0.123
