@@ -280,7 +280,9 @@ class Trainer:
             result = self.system.advance(u_l, u_r)
             r = feat.reward(
                 result.head_velocity_along_mps,
-                result.head_speed_across_abs_mps,
+                result.head_speed_off_target_mps
+                if self.cfg.learner.reward_off_target_speed
+                else result.head_speed_across_abs_mps,
                 result.torque_sq_sum,
                 self.cfg.learner.torque_cost,
             )

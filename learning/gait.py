@@ -88,7 +88,9 @@ def measure(
             rewards.append(
                 feat.reward(
                     result.head_velocity_along_mps,
-                    result.head_speed_across_abs_mps,
+                    result.head_speed_off_target_mps
+                    if cfg.learner.reward_off_target_speed
+                    else result.head_speed_across_abs_mps,
                     result.torque_sq_sum,
                     cfg.learner.torque_cost,
                 )

@@ -97,7 +97,7 @@ class CoupledConfig:
 
 
 # Indices into the per-interval accumulator filled by the compiled step.
-ACC_HEAD_VX, ACC_HEAD_ABS_VY, ACC_TAU_SQ, ACC_STEPS = range(4)
+ACC_HEAD_VX, ACC_HEAD_ABS_VY, ACC_TAU_SQ, ACC_HEAD_OFF, ACC_STEPS = range(5)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -175,6 +175,8 @@ def _coupled_step(
     across = -vx * target_sin + vy * target_cos
     acc[ACC_HEAD_VX] += along
     acc[ACC_HEAD_ABS_VY] += abs(across)
+    backward = min(along, 0.0)
+    acc[ACC_HEAD_OFF] += math.sqrt(backward * backward + across * across)
     acc[ACC_TAU_SQ] += tau_sq
     acc[ACC_STEPS] += 1.0
 
@@ -190,6 +192,10 @@ class IntervalResult:
     torque_sq_sum: float
     """Mean over the interval of sum_i tau_i^2 (N^2 m^2), tau_i eq. (1)'s whole torque (its damping
     term included, wherever it is integrated)."""
+    head_speed_off_target_mps: float = 0.0
+    """Mean of |(min(x-dot_1, 0), y-dot_1)|, the speed of the head link's centre in every direction
+    but toward the target: |y-dot_1| while it moves toward the target, its whole speed while it moves
+    away (the lateral term of ``learner.reward_off_target_speed``)."""
 
 
 class NumericalFault(RuntimeError):
@@ -363,7 +369,9 @@ class CoupledSystem:
             step(m, d)
         self.time_s += self.cfg.control_interval_s
         n = acc[ACC_STEPS]
-        result = IntervalResult(acc[ACC_HEAD_VX] / n, acc[ACC_HEAD_ABS_VY] / n, acc[ACC_TAU_SQ] / n)
+        result = IntervalResult(
+            acc[ACC_HEAD_VX] / n, acc[ACC_HEAD_ABS_VY] / n, acc[ACC_TAU_SQ] / n, acc[ACC_HEAD_OFF] / n
+        )
         if not (np.isfinite(acc[:ACC_STEPS]).all() and np.isfinite(self._qpos[:3]).all()):
             raise NumericalFault(f"non-finite state at t = {self.time_s:.3f} s")
         warnings = self.data.warning

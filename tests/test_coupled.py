@@ -175,3 +175,28 @@ def test_reward_velocity_is_the_head_links_centre():
     )
     assert centre == pytest.approx(tuple(vel[3:5]), abs=1e-9)
     assert np.hypot(*(d.qvel[0:2] - vel[3:5])) > 1e-3  # the tip's velocity is another
+
+
+@pytest.mark.parametrize("target_deg", [0.0, 180.0])
+def test_off_target_speed_is_lateral_toward_the_target_and_whole_away_from_it(target_deg):
+    """The lateral term of the off-target reward (``learner.reward_off_target_speed``) is the head's
+    |(min(x-dot_1, 0), y-dot_1)| per physics step: crawling toward the target it is eq. (9)'s |y-dot_1|
+    (up to the instants within a gait cycle when the head slips back), crawling away from it at least
+    the backward speed and at most backward plus lateral."""
+    system = CoupledSystem()
+    system.reset(heading_rad=0.0, target_heading_rad=math.radians(target_deg))
+    crawl(system, 0.5, 0.5, 5.0)
+    along, across, off = [], [], []
+    for _ in range(50):
+        r = system.advance(0.5, 0.5)
+        along.append(r.head_velocity_along_mps)
+        across.append(r.head_speed_across_abs_mps)
+        off.append(r.head_speed_off_target_mps)
+    along, across, off = (np.array(v) for v in (along, across, off))
+    assert np.all(off >= across - 1e-12)
+    if target_deg == 0.0:
+        assert along.mean() > 0.5  # measured 1.28 m/s at friction 1
+        assert off.mean() == pytest.approx(across.mean(), rel=0.05)
+    else:
+        assert along.mean() < -0.5
+        assert np.all(off >= np.abs(along) - 1e-12) and np.all(off <= np.abs(along) + across + 1e-12)
