@@ -123,9 +123,11 @@ class LearnerConfig:
     difference saturates anyway; a large one-signed s1 would make w1, w2 act as bias weights that
     soak up the torque-saving gradient meant for w3, and their random split then steered the wrong
     way in probes (45 deg starts)."""
-    s1_average_steps: int = 1
+    s1_average_steps: int = 5
     """The policy's s1 is the circular mean of the last this many control steps' s1 (1: the
-    instantaneous s1 of eqs. (11)-(12)). The critic always sees the instantaneous s1."""
+    instantaneous s1 of eqs. (11)-(12)). The critic always sees the instantaneous s1. s1 wiggles
+    with the gait (about 2 deg at 1.8 Hz); fed back at gain 0.01 per deg at friction 0.05 the wiggle
+    doubled sum tau^2. 5 steps (0.5 s) pass a tenth of it (README robustness, item 9)."""
     drive_offset: float = 0.5
     """The constant 0.5 of eqs. (11)-(12)."""
     drive_min: float = 0.35
@@ -136,10 +138,13 @@ class LearnerConfig:
     turn rate at friction 1 falls and then reverses (measured, README)."""
     actor_warmup_s: float = 20.0
     """Critic-only time at the start of a run before the actor's weights move."""
-    actor_delta_baseline_steps: float = 0.0
+    actor_delta_baseline_steps: float = 20.0
     """Time constant (control intervals) of a running mean of delta that the actor subtracts from
     delta in eq. (8); 0 turns it off (the paper's rule). The running mean is the one before this
-    step's delta, so it is independent of this step's noise and the gradient stays unbiased."""
+    step's delta, so it is independent of this step's noise and the gradient stays unbiased. Without
+    it a critic that has not yet learned the reward's level (or, after a friction change, its new
+    one) makes delta one-signed, and eq. (8) random-walks the steering gains by about +-0.004 in
+    20 s, enough to give them the wrong sign (README "Making the learner robust", item 8)."""
     torque_cost: float = 0.25
     """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s; the paper writes 1 with torques in
     units it does not give). With c = 1 and these muscle gains the energy term (0.47 at friction 1)
