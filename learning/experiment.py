@@ -278,14 +278,8 @@ class Trainer:
         try:
             u_l, u_r = agent.act(self._features)
             result = self.system.advance(u_l, u_r)
-            r = feat.reward(
-                result.head_velocity_along_mps,
-                result.head_speed_off_target_mps
-                if self.cfg.learner.reward_off_target_speed
-                else result.head_speed_across_abs_mps,
-                result.torque_sq_sum,
-                self.cfg.learner.torque_cost,
-            )
+            learner = self.cfg.learner
+            r = feat.interval_reward(result, learner.torque_cost, learner.reward_off_target_speed)
             next_features = self._observe()
             value = agent.value
             actor_active = self.sim_time_s >= self.cfg.learner.actor_warmup_s

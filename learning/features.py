@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from sim.coupled import IntervalResult
 
 
 def wrap_angle(angle_rad: float) -> float:
@@ -57,3 +61,14 @@ def reward(
     interval, so r is the interval's mean instantaneous reward.
     """
     return head_velocity_along_mps - head_speed_across_abs_mps - torque_cost * torque_sq_sum
+
+
+def interval_reward(result: IntervalResult, torque_cost: float, off_target_speed: bool = False) -> float:
+    """Eq. (9) for one control interval of the coupled system (:func:`reward` of its means).
+
+    With ``off_target_speed`` (``learner.reward_off_target_speed``) the lateral term is the head's
+    speed in every direction but toward the target, |(min(x-dot_1, 0), y-dot_1)|, instead of
+    |y-dot_1|: the same while the head moves toward the target.
+    """
+    lateral = result.head_speed_off_target_mps if off_target_speed else result.head_speed_across_abs_mps
+    return reward(result.head_velocity_along_mps, lateral, result.torque_sq_sum, torque_cost)

@@ -86,14 +86,7 @@ def measure(
             joints.append(system.joint_angles())
             torques.append(result.torque_sq_sum)
             rewards.append(
-                feat.reward(
-                    result.head_velocity_along_mps,
-                    result.head_speed_off_target_mps
-                    if cfg.learner.reward_off_target_speed
-                    else result.head_speed_across_abs_mps,
-                    result.torque_sq_sum,
-                    cfg.learner.torque_cost,
-                )
+                feat.interval_reward(result, cfg.learner.torque_cost, cfg.learner.reward_off_target_speed)
             )
         previous = links
     heading = np.unwrap(headings)
