@@ -153,6 +153,24 @@ class ExperimentConfig:
         if self.log_every < 1:
             raise ConfigError(f"log_every: must be >= 1, got {self.log_every}")
 
+    def frozen_policy(
+        self, weights: tuple[float, ...] | list[float], friction: float, seed: int, duration_s: float
+    ) -> ExperimentConfig:
+        """This config as a no-learning evaluation run of ``duration_s``: the actor weights ``weights``
+        frozen (the exploration noise still on), an aligned start, constant ``friction``, no target
+        changes (the adaptation check and the heading-wander scan)."""
+        return dataclasses.replace(
+            self,
+            seed=seed,
+            duration_s=duration_s,
+            friction_schedule=((0.0, friction),),
+            target_schedule=(),
+            initial_heading_deg=None,
+            learner=dataclasses.replace(
+                self.learner, learning=False, initial_weights=tuple(float(w) for w in weights)
+            ),
+        )
+
     @property
     def initial_heading(self) -> float:
         """Initial heading in degrees (defaults to the target direction)."""

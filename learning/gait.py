@@ -26,7 +26,7 @@ the gait's damping, README "How the gait's gains were chosen").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -128,16 +128,7 @@ def heading_wander(
     for one that random-walks or spins."""
     from learning.experiment import Trainer
 
-    run = replace(
-        cfg,
-        seed=seed,
-        duration_s=settle_s + seconds,
-        friction_schedule=((0.0, friction),),
-        target_schedule=(),
-        initial_heading_deg=None,
-        learner=replace(cfg.learner, learning=False, initial_weights=(0.0, 0.0, 0.0)),
-    )
-    trainer = Trainer(run, plots=False)
+    trainer = Trainer(cfg.frozen_policy((0.0, 0.0, 0.0), friction, seed, settle_s + seconds), plots=False)
     dt = cfg.system.control_interval_s
     n_settle, per_window = int(round(settle_s / dt)), int(round(WANDER_WINDOW_S / dt))
     headings = []

@@ -228,16 +228,9 @@ def evaluate_policy(
     aligned start; mean reward eq. (9) and mean |heading error| after ``settle_s``, over ``seconds``."""
     from learning.experiment import Trainer
 
-    cfg = replace(
-        base,
-        seed=seed,
-        duration_s=settle_s + seconds,
-        friction_schedule=((0.0, friction),),
-        target_schedule=(),
-        initial_heading_deg=None,
-        learner=replace(base.learner, learning=False, initial_weights=tuple(float(w) for w in weights)),
+    trainer = Trainer(
+        base.frozen_policy(weights, friction, seed, settle_s + seconds), runs_dir=None, plots=False
     )
-    trainer = Trainer(cfg, runs_dir=None, plots=False)
     rewards, errors = [], []
     while not trainer.finished:
         rec = trainer.step()
