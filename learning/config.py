@@ -111,6 +111,11 @@ class ExperimentConfig:
     """Optional (time s, target heading deg) changes during the run (re-targeting experiments)."""
     log_every: int = 1
     """Write one metrics.csv row every this many control steps."""
+    pose_log: bool = True
+    """Write the pose log (pose.bin: the configuration at every control step; motoneurons.bin), which
+    the dashboard's timeline replays (:mod:`learning.pose_log`)."""
+    pose_mn_every: int = 2
+    """Log the motoneuron outputs every this many control steps (motoneurons.bin)."""
     system: CoupledConfig = field(default_factory=CoupledConfig)
     """The CPG-coupled robot."""
     learner: LearnerConfig = field(default_factory=LearnerConfig)
@@ -152,6 +157,8 @@ class ExperimentConfig:
                 raise ConfigError(f"{name}: must be finite, got {value!r}")
         if self.log_every < 1:
             raise ConfigError(f"log_every: must be >= 1, got {self.log_every}")
+        if self.pose_mn_every < 1:
+            raise ConfigError(f"pose_mn_every: must be >= 1, got {self.pose_mn_every}")
 
     def frozen_policy(
         self, weights: tuple[float, ...] | list[float], friction: float, seed: int, duration_s: float

@@ -151,6 +151,10 @@ class Trainer:
         self.folder: RunFolder | None = None
         if runs_dir is not None:
             self.folder = RunFolder(Path(runs_dir), self.run_id, self._config_doc())
+            if cfg.pose_log:
+                self.folder.open_pose_log(
+                    self.system.model.nq, cfg.system.cpg.n_segments, self.dt_s, cfg.pose_mn_every
+                )
             self.log_event(
                 "run_started",
                 seed=self.cfg.seed,
@@ -314,8 +318,14 @@ class Trainer:
         tr = math.radians(self.target_deg)
         along = centroid[0] * math.cos(tr) + centroid[1] * math.sin(tr)
         self.phases[-1].add(rec.t_s, abs(next_features[0]), along, r, agent.weights)
-        if self.folder is not None and self.step_index % self.cfg.log_every == 0:
-            self.folder.add_row(rec.row())
+        folder = self.folder
+        if folder is not None:
+            if self.step_index % self.cfg.log_every == 0:
+                folder.add_row(rec.row())
+            pose = folder.pose
+            if pose is not None:
+                mn = s.motoneurons() if pose.wants_motoneurons(self.step_index) else None
+                folder.add_pose(self.step_index, rec.t_s, s.data.qpos, mn)
         if self.step_index >= self.n_steps_total:
             self.state = RunState.FINISHED
         return rec

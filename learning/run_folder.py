@@ -8,6 +8,8 @@
   time, so the file only ever ends at a line boundary (a kill cannot tear a row);
 * ``events.jsonl``: run start, friction and target changes, interventions, failure, end (flushed
   per event);
+* ``pose.bin``, ``motoneurons.bin``: the pose log (:mod:`learning.pose_log`), flushed with
+  metrics.csv;
 * ``summary.json``: written at the end (see :meth:`learning.experiment.Trainer.summary`);
 * ``weights.png``, ``trajectory.png``: the paper's Figs. 5 and 6 (:mod:`learning.plots`).
 """
@@ -25,6 +27,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from learning.pose_log import PoseLogWriter
 
 METRIC_COLUMNS = (
     "t_s",
@@ -86,21 +90,38 @@ class RunFolder:
         self._rows: list[str] = []
         self._last_flush = time.perf_counter()
         self._events = open(self.path / "events.jsonl", "w")
+        self.pose: PoseLogWriter | None = None
 
-    def add_row(self, values: Sequence[float]) -> None:
-        """Collect one metrics.csv row; write the collected rows if the last write is
-        :data:`FLUSH_INTERVAL_S` old."""
-        self._rows.append(",".join(f"{v:.9g}" for v in values))
+    def open_pose_log(self, nq: int, n_segments: int, dt_s: float, mn_every: int) -> None:
+        """Start the pose log (pose.bin, motoneurons.bin), flushed together with metrics.csv."""
+        self.pose = PoseLogWriter(self.path, nq, n_segments, dt_s, mn_every)
+
+    def _maybe_flush(self) -> None:
         now = time.perf_counter()
         if now - self._last_flush >= FLUSH_INTERVAL_S:
             self.flush()
             self._last_flush = now
 
+    def add_row(self, values: Sequence[float]) -> None:
+        """Collect one metrics.csv row; write the collected rows if the last write is
+        :data:`FLUSH_INTERVAL_S` old."""
+        self._rows.append(",".join(f"{v:.9g}" for v in values))
+        self._maybe_flush()
+
+    def add_pose(self, step_index: int, t_s: float, qpos: np.ndarray, motoneurons: np.ndarray | None) -> None:
+        """Collect one pose record (see :meth:`learning.pose_log.PoseLogWriter.add`)."""
+        if self.pose is not None:
+            self.pose.add(step_index, t_s, qpos, motoneurons)
+            self._maybe_flush()
+
     def flush(self) -> None:
-        """Write the metrics rows collected since the last flush (whole lines, one write call)."""
+        """Write the metrics rows and pose records collected since the last flush (whole lines and
+        records, one write call per file)."""
         if self._rows:
             self._metrics.write(("\n".join(self._rows) + "\n").encode())
             self._rows.clear()
+        if self.pose is not None:
+            self.pose.flush()
 
     def event(self, t_s: float, kind: str, **fields: Any) -> None:
         """Append an event at sim time ``t_s`` to events.jsonl and flush it."""
@@ -113,6 +134,8 @@ class RunFolder:
         self.flush()
         self._metrics.close()
         self._events.close()
+        if self.pose is not None:
+            self.pose.close()
         (self.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
 
 

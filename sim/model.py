@@ -23,6 +23,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
+import numpy as np
+
 
 @dataclass(frozen=True)
 class SnakeModelConfig:
@@ -174,3 +177,35 @@ def build_mjcf(cfg: SnakeModelConfig) -> str:
 {actuators}  </actuator>
 </mujoco>
 """
+
+
+def body_ids(model: mujoco.MjModel, n_links: int) -> np.ndarray:
+    """MuJoCo body ids of the links (head first), then the wheels (left, right per link): the order
+    of every pose array in this project."""
+    names = [f"link_{i}" for i in range(n_links)]
+    names += [f"wheel_{i}_{side}" for i in range(n_links) for side in ("left", "right")]
+    return np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in names])
+
+
+class PoseModel:
+    """The snake's kinematics alone: body poses from a logged configuration ``qpos`` (no dynamics).
+
+    One instance per thread (it owns one MjData)."""
+
+    def __init__(self, cfg: SnakeModelConfig) -> None:
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(cfg))
+        self.data = mujoco.MjData(self.model)
+        self.ids = body_ids(self.model, cfg.n_links)
+
+    @property
+    def nq(self) -> int:
+        return int(self.model.nq)
+
+    def poses(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World positions (n, 3) m and quaternions w, x, y, z (n, 4) of the links then the wheels at
+        configuration ``qpos`` (copies)."""
+        if len(qpos) != self.model.nq:
+            raise ValueError(f"qpos has {len(qpos)} values, the model {self.model.nq}")
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data.xpos[self.ids].copy(), self.data.xquat[self.ids].copy()
