@@ -35,6 +35,7 @@ from fastapi.staticfiles import StaticFiles
 from learning.config import ConfigError, ExperimentConfig, from_dict, merge, to_dict
 from server import api
 from server.security import GuardMiddleware
+from server.timeline import RunPosesCache, ViewRegistry
 from server.worker import TrainingWorker
 
 log = logging.getLogger("snakecpg.server")
@@ -151,7 +152,7 @@ def create_app(settings: Settings) -> FastAPI:
             f"snakecpg 3D view (viser): http://{_display_host(settings.host)}:{app.state.viser_port}/",
             flush=True,
         )
-        viewer = ViserViewer(viser_server, base_config)
+        viewer = ViserViewer(viser_server, base_config, views=app.state.views)
         worker = TrainingWorker(
             runs_dir,
             base_config,
@@ -183,10 +184,13 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.viewer_count = lambda: 0
     app.state.make_config = make_config
     app.state.base_config_dict = base_dict
+    app.state.views = ViewRegistry()
+    app.state.poses = RunPosesCache(size=8)
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.include_router(api.status_router)
     app.include_router(api.control_router)
     app.include_router(api.runs_router)
+    app.include_router(api.views_router)
 
     @app.middleware("http")
     async def headers(request: Request, call_next):
@@ -202,6 +206,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.add_middleware(
         GuardMiddleware,
         token=settings.token,
+        token_exempt_prefixes=(api.VIEWS_PREFIX,),
         max_body_bytes=settings.max_body_bytes,
         allowed_hosts=allowed,
     )

@@ -26,6 +26,10 @@ class Publisher(Protocol):
     def trail(self, trail: TrailBuffer) -> None:
         """The head's path so far (a few times a second, when it grew)."""
 
+    def tick(self, now: float) -> None:
+        """Every frame period (about 30 times a second), run or no run: the browsers that scrub a
+        timeline of their own are drawn here (``now``: perf_counter)."""
+
 
 class NullPublisher:
     """A publisher that shows nothing."""
@@ -37,4 +41,7 @@ class NullPublisher:
         pass
 
     def trail(self, trail: TrailBuffer) -> None:
+        pass
+
+    def tick(self, now: float) -> None:
         pass

@@ -9,17 +9,25 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import re
 import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from learning.pose_log import whole_records
+from learning.run_folder import read_metrics
 from learning.states import RunState
+from server.history import even_indices
 from server.status import Status
 
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
 LOG_FILES = ("metrics.csv", "events.jsonl", "config.json", "summary.json")
 """The files a run folder may be downloaded by (plus bundle.zip, which holds all of its files)."""
+POSE_FILES = ("pose.bin", "motoneurons.bin")
+"""The pose log (:mod:`learning.pose_log`): in bundle.zip, cut at its last whole record while live."""
 BUNDLE_EXTRAS = ("weights.png", "trajectory.png")
 MEDIA_TYPES = {
     "metrics.csv": "text/csv",
@@ -137,13 +145,38 @@ def list_runs(runs_dir: Path, current: Status | None = None) -> list[dict[str, A
 
 
 def bundle(path: Path, live: bool) -> bytes:
-    """A zip of the run folder's files; a live run's logs are cut at their last complete line."""
+    """A zip of the run folder's files; a live run's logs are cut at their last complete line (the
+    pose log at its last whole record)."""
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as zf:
-        for name in (*LOG_FILES, *BUNDLE_EXTRAS):
+        for name in (*LOG_FILES, *POSE_FILES, *BUNDLE_EXTRAS):
             file = path / name
             if not file.is_file():
                 continue
-            data = read_complete(file) if live and name.endswith((".csv", ".jsonl")) else file.read_bytes()
+            if live and name.endswith((".csv", ".jsonl")):
+                data = read_complete(file)
+            elif live and name in POSE_FILES:
+                data = whole_records(file)
+            else:
+                data = file.read_bytes()
             zf.writestr(f"{path.name}/{name}", data)
     return buf.getvalue()
+
+
+def curve_columns(path: Path, points: int) -> dict[str, Any]:
+    """The dashboard's curve columns (server.status.CURVE_COLUMNS) of a run's metrics.csv, at most
+    ``points`` rows evenly spaced over the run (the last row always in); ``_rows``: how many rows
+    the file had."""
+    m = read_metrics(path)
+    n = len(m.get("t_s", ()))
+    idx = even_indices(n, points)
+    deg = 180.0 / math.pi
+    out: dict[str, Any] = {
+        "t_s": m["t_s"][idx] if n else np.zeros(0),
+        "_rows": n,
+    }
+    for name in ("w1", "w2", "w3", "friction", "reward", "td_error", "value", "target_deg", "s3", "s4"):
+        out[name] = m[name][idx] if n else np.zeros(0)
+    out["heading_deg"] = m["heading_rad"][idx] * deg if n else np.zeros(0)
+    out["s1_deg"] = m["s1_rad"][idx] * deg if n else np.zeros(0)
+    return out

@@ -1,8 +1,10 @@
 """The 3D scene on a viser server: the floor, the snake's links and wheels, its motoneuron bars, the
 target arrow and the head's trail, and their updates from the worker's frames.
 
-The scene is shared by every browser (``server.scene``, replayed to late joiners). Its methods run in
-the worker thread.
+The live scene is shared by every browser (``server.scene``, replayed to late joiners). A browser
+that scrubs a run's timeline gets a second :class:`SnakeScene` built on its own ``client.scene``
+(same names, so its nodes shadow the shared ones for that browser only; :mod:`server.timeline`).
+Its methods run in the worker thread.
 """
 
 from __future__ import annotations
@@ -37,19 +39,33 @@ TRAIL_THICKNESS_M = 0.012
 
 
 class SnakeScene:
-    """Builds the scene nodes on ``server.scene`` and moves them to each :class:`Frame`."""
+    """Builds the scene nodes on ``server.scene`` and moves them to each :class:`Frame`.
 
-    def __init__(self, server: viser.ViserServer, model: SnakeModelConfig, n_segments: int) -> None:
+    ``server`` may also be a :class:`viser.ClientHandle` with ``shared=False``: the nodes then go to
+    that browser's own scene (no lights, which stay the shared scene's), and :meth:`remove` takes
+    them away again, showing the shared scene's nodes once more.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer | viser.ClientHandle,
+        model: SnakeModelConfig,
+        n_segments: int,
+        shared: bool = True,
+        trail_root: str = "/trail",
+    ) -> None:
         self.server = server
         self.model = model
         self.n_segments = n_segments
+        self.trail_root = trail_root
         self._trail_nodes: dict[int, Any] = {}
         self._trail_sent: dict[int, int] = {}
         self._frame_count = 0
+        if shared:
+            self._build_world()
         self._build()
 
-    def _build(self) -> None:
-        m = self.model
+    def _build_world(self) -> None:
         scene = self.server.scene
         scene.set_up_direction("+z")
         # Plain lights, no environment map and no shadow maps: with an environment map the browser
@@ -60,6 +76,10 @@ class SnakeScene:
         scene.add_light_hemisphere(
             "/lights/sky", sky_color=(255, 255, 255), ground_color=(180, 170, 160), intensity=1.2
         )
+
+    def _build(self) -> None:
+        m = self.model
+        scene = self.server.scene
         self.grid = scene.add_grid(
             "/floor",
             width=GRID_SIZE_M,
@@ -162,6 +182,12 @@ class SnakeScene:
             self.target.wxyz = yaw_wxyz(frame.target_rad)
             self.grid.position = (grid_xy[0], grid_xy[1], -0.001)
 
+    def remove(self) -> None:
+        """Remove every node this scene added (a browser's own scene, when it goes back to live)."""
+        self.clear_trail()
+        for node in (self.bars, self.wheels, self.links, self.snake_root, self.target, self.grid):
+            node.remove()
+
     def clear_trail(self) -> None:
         """Remove the trail (a new run starts)."""
         for node in self._trail_nodes.values():
@@ -185,7 +211,7 @@ class SnakeScene:
             seg[:, :, 2] = 0.002
             colors = np.repeat(friction_rgb(pts[1:, 2])[:, None, :], 2, axis=1)
             self._trail_nodes[index] = scene.add_line_segments(
-                f"/trail/c{index}", points=seg, colors=colors, thickness=TRAIL_THICKNESS_M
+                f"{self.trail_root}/c{index}", points=seg, colors=colors, thickness=TRAIL_THICKNESS_M
             )
             self._trail_sent[index] = len(pts)
 

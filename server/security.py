@@ -4,7 +4,8 @@
   streamed.
 * **Token**: with a token configured, every state-changing request (any method but GET, HEAD and
   OPTIONS) needs ``Authorization: Bearer <token>``; 401 otherwise, before the body is even read,
-  so nothing changes. The token is compared in constant time and never logged.
+  so nothing changes. The token is compared in constant time and never logged. Paths under
+  ``token_exempt_prefixes`` (a browser's own timeline view, which changes nothing shared) need none.
 * **Host and Origin** (cross-site requests and DNS rebinding against a server on 127.0.0.1): with
   ``allowed_hosts`` set, a request whose Host header names another host gets 400; a state-changing
   request from a page of another origin (its Origin header differs from its Host) gets 403.
@@ -46,11 +47,13 @@ class GuardMiddleware:
         self,
         app: ASGIApp,
         token: str | None = None,
+        token_exempt_prefixes: Iterable[str] = (),
         max_body_bytes: int = 64 * 1024,
         allowed_hosts: Iterable[str] | None = None,
     ) -> None:
         self.app = app
         self._token = token.encode() if token else None
+        self.token_exempt_prefixes = tuple(token_exempt_prefixes)
         self.max_body_bytes = max_body_bytes
         self.allowed_hosts = {h.lower() for h in allowed_hosts} if allowed_hosts is not None else None
 
@@ -85,7 +88,8 @@ class GuardMiddleware:
             elif origin == "null":
                 await _send_json(send, 403, "cross-origin request refused")
                 return
-            if not self._authorized(headers):
+            exempt = any(scope.get("path", "").startswith(p) for p in self.token_exempt_prefixes)
+            if not exempt and not self._authorized(headers):
                 await _send_json(
                     send,
                     401,

@@ -1,29 +1,68 @@
 """The 3D view: a viser server showing the live run, as the worker's :class:`~server.publisher.Publisher`.
 
 It wires :class:`~server.scene.SnakeScene` (the shared scene) and :class:`~server.panel.ViewPanel`
-(per-browser view options) to one viser server. Every method runs in the worker thread.
+(per-browser view options) to one viser server, and draws each scrubbing browser's own view of a
+run's timeline (:mod:`server.timeline`) into that browser's scene. Every method runs in the worker
+thread.
 """
 
 from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import viser
 
 from learning.config import ExperimentConfig
-from server.frames import Frame
+from server.frames import Frame, make_frame
 from server.history import TrailBuffer
 from server.panel import ViewPanel
 from server.scene import SnakeScene
 from server.status import Status
+from server.timeline import NoPoseLog, RunPoses, RunPosesCache, ViewRegistry
+
+log = logging.getLogger("snakecpg.server")
+
+SCRUB_TRAIL_ROOT = "/scrub_trail"
+TRAIL_REFRESH_S = 1.0
+"""How often a scrubbed run that is still being written gets the new part of its trail."""
+
+
+@dataclass
+class _Scrub:
+    """One browser's own scene while it shows a run's timeline instead of the live run."""
+
+    run_dir: Path
+    scene: SnakeScene
+    hide_live_trail: object
+    trail: TrailBuffer = field(default_factory=TrailBuffer)
+    trail_points: int = 0
+    trail_at: float = -1e9
+    shown_t: float | None = None
+    frames: int = 0
+
+    def remove(self) -> None:
+        self.scene.remove()
+        self.hide_live_trail.remove()
 
 
 class ViserViewer:
-    """Shows the worker's frames and trail on ``server``; counts the browsers watching."""
+    """Shows the worker's frames and trail on ``server``; counts the browsers watching; draws the
+    timeline views that ``views`` (set through ``PUT /api/views/<key>``) asks for."""
 
-    def __init__(self, server: viser.ViserServer, base_config: ExperimentConfig) -> None:
+    def __init__(
+        self, server: viser.ViserServer, base_config: ExperimentConfig, views: ViewRegistry | None = None
+    ) -> None:
         self.server = server
         self.scene = SnakeScene(server, base_config.system.model, base_config.system.cpg.n_segments)
-        self.panel = ViewPanel(server)
+        self.views = views if views is not None else ViewRegistry()
+        self.panel = ViewPanel(server, self.views)
+        self._scrubs: dict[int, _Scrub] = {}
+        self._poses = RunPosesCache()
+        self.scrub_frames = 0
+        """Frames drawn into scrubbing browsers' own scenes so far (all browsers)."""
 
     @property
     def n_clients(self) -> int:
@@ -34,7 +73,82 @@ class ViserViewer:
 
     def frame(self, frame: Frame) -> None:
         self.scene.frame(frame)
-        self.panel.follow(np.array([*frame.centroid_xy, 0.0]))
+        self.panel.follow(np.array([*frame.centroid_xy, 0.0]), skip=set(self._scrubs))
 
     def trail(self, trail: TrailBuffer) -> None:
         self.scene.trail(trail)
+
+    # ------------------------------------------------------------------ timeline views
+    def tick(self, now: float) -> None:
+        """Draw every scrubbing browser's view at wall time ``now`` (about 30 times a second)."""
+        views = {v.client.client_id: v for v in self.panel.views()}
+        for client_id in [c for c in self._scrubs if c not in views]:
+            self._scrubs.pop(client_id)  # the browser left; its scene went with it
+        for client_id, view in views.items():
+            if view.key is None:
+                continue
+            state = self.views.get(view.key)
+            scrub = self._scrubs.get(client_id)
+            if state.live or state.run_dir is None:
+                if scrub is not None:
+                    self._end_scrub(client_id)
+                continue
+            try:
+                poses = self._poses.get(state.run_dir)
+            except NoPoseLog:
+                continue
+            t = state.time_at(now, poses.time_range())
+            if scrub is None or scrub.run_dir != state.run_dir:
+                if scrub is not None:
+                    self._end_scrub(client_id)
+                scrub = self._start_scrub(view.client, client_id, poses)
+            if now - scrub.trail_at >= TRAIL_REFRESH_S:
+                self._grow_trail(scrub, poses, now)
+            if scrub.shown_t == t:
+                continue
+            at = poses.pose_at(t, interpolate=state.playing)
+            if at is None:
+                continue
+            frame = make_frame(at.run_id, at.t_s, at.pose, poses.model_cfg, at.target_deg, at.friction)
+            scrub.scene.frame(frame)
+            scrub.shown_t = t
+            scrub.frames += 1
+            self.scrub_frames += 1
+            self.panel.follow_one(view, np.array([*frame.centroid_xy, 0.0]))
+
+    def _start_scrub(self, client: viser.ClientHandle, client_id: int, poses: RunPoses) -> _Scrub:
+        scene = SnakeScene(
+            client, poses.model_cfg, poses.n_segments, shared=False, trail_root=SCRUB_TRAIL_ROOT
+        )
+        # The live run's trail, hidden for this browser: a client-scoped node of the same name shadows
+        # the shared one, and its (shared) chunks hang under it.
+        hide = client.scene.add_frame("/trail", show_axes=False, visible=False)
+        scrub = _Scrub(run_dir=poses.run_dir, scene=scene, hide_live_trail=hide)
+        self._scrubs[client_id] = scrub
+        return scrub
+
+    def _end_scrub(self, client_id: int) -> None:
+        scrub = self._scrubs.pop(client_id, None)
+        if scrub is None:
+            return
+        try:
+            scrub.remove()
+        except Exception:  # a browser that just left
+            log.debug("could not remove a timeline view", exc_info=True)
+
+    def _grow_trail(self, scrub: _Scrub, poses: RunPoses, now: float) -> None:
+        scrub.trail_at = now
+        path = poses.head_path(max_points=1 << 30)
+        if len(path) == scrub.trail_points:
+            return
+        for x, y, mu in path[scrub.trail_points :]:
+            scrub.trail.append(float(x), float(y), float(mu))
+        scrub.trail_points = len(path)
+        scrub.scene.trail(scrub.trail)
+
+    def scrub_frames_of(self, key: str) -> int:
+        """Frames drawn so far into the view with ``key`` (0 if it is not scrubbing)."""
+        for view in self.panel.views():
+            if view.key == key and view.client.client_id in self._scrubs:
+                return self._scrubs[view.client.client_id].frames
+        return 0

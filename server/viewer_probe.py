@@ -26,8 +26,11 @@ def decode_viser_frame(payload: bytes) -> list[dict]:
     return msgspec.msgpack.decode(inner).get("messages", [])
 
 
-def is_link_pose(message: dict) -> bool:
-    """Whether ``message`` moves the snake's links (a new pose)."""
+def is_link_pose(message: dict, own: bool | None = None) -> bool:
+    """Whether ``message`` moves the snake's links (a new pose). ``own`` True: only in this client's
+    own scene (a timeline view; viser stamps the owner), False: only in the shared scene."""
+    if own is not None and bool(message.get("owner")) != own:
+        return False
     return (
         message.get("type") == "SceneNodeUpdateMessage"
         and message.get("name") == "/snake/links"
@@ -35,17 +38,43 @@ def is_link_pose(message: dict) -> bool:
     )
 
 
+def camera_message() -> bytes:
+    """A browser's camera report (viser's client -> server messages are plain msgpack)."""
+    import msgspec
+
+    return msgspec.msgpack.encode(
+        {
+            "type": "ViewerCameraMessage",
+            "wxyz": [1.0, 0.0, 0.0, 0.0],
+            "position": [-0.7, -1.1, 0.8],
+            "fov": 1.0,
+            "near": 0.01,
+            "far": 100.0,
+            "image_height": 600,
+            "image_width": 800,
+            "look_at": [0.0, 0.0, 0.0],
+            "up_direction": [0.0, 0.0, 1.0],
+        }
+    )
+
+
 class ReceiveOnlyViewer:
     """Connects to the viser server on ``port`` in a thread and receives until :meth:`close`.
 
+    ``path`` is the websocket path (``/view/<key>`` for a timeline view, :mod:`server.timeline`).
     ``frames`` counts the websocket frames received and ``times`` holds when (perf_counter); with
     ``keep=True`` they are kept in ``received`` as (time, payload). A failure is kept in ``error``.
     A context manager.
     """
 
-    def __init__(self, port: int, host: str = "127.0.0.1", keep: bool = False) -> None:
-        self.url = f"ws://{host}:{port}"
+    def __init__(
+        self, port: int, host: str = "127.0.0.1", keep: bool = False, path: str = "", camera: bool = False
+    ) -> None:
+        self.url = f"ws://{host}:{port}{path}"
         self.keep = keep
+        self.camera = camera
+        """Send one camera report after connecting, as a browser does: viser counts a client as
+        connected (its connect callbacks run, it gets a ClientHandle) only from its first one."""
         self.frames = 0
         self.times: list[float] = []
         self.received: list[tuple[float, bytes]] = []
@@ -70,6 +99,8 @@ class ReceiveOnlyViewer:
 
         try:
             with connect(self.url, subprotocols=[VISER_SUBPROTOCOL], max_size=None) as ws:
+                if self.camera:
+                    ws.send(camera_message())
                 self.connected.set()
                 while not self._stop.is_set():
                     try:

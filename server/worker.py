@@ -377,6 +377,7 @@ class TrainingWorker(threading.Thread):
                 frame = self._make_frame(now)
                 if frame is not None:
                     self.publisher.frame(frame)
+                self.publisher.tick(now)
             elif what == "curves":
                 if self._trainer is not None and self._curves.steps != self.steps_done:
                     self._take_curves()

@@ -33,6 +33,9 @@ class RecordingPublisher:
     def trail(self, trail):
         self._add("trail", trail.n_chunks)
 
+    def tick(self, now):
+        pass
+
     def count(self, kind, since=0.0):
         with self.lock:
             return sum(1 for t, _ in self.calls[kind] if t >= since)
