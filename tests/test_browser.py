@@ -161,3 +161,62 @@ def test_reconnecting_and_late_browsers_see_the_current_state(browser, server):
     assert status(base)["speed"] == "max"
     other.close()
     page.close()
+
+
+def test_a_finished_run_opens_in_the_timeline_and_scrubs_in_this_browser_only(browser, serve, tmp_path):
+    """Watch a finished run, move the slider to a time, read back the time and the pose shown; the
+    pose is the logged one (metrics.csv's head position at that step, within 1 mm); the curves show
+    that run with a cursor at that time; a second browser stays on the live run."""
+    import csv
+
+    from server.served import get_json
+
+    runs_dir = tmp_path / "timeline-runs"
+    proc, base = serve(runs_dir, "--duration-s", "30", "--friction-schedule", "0:1.0,15:0.1")
+    wait_status(base, lambda s: s["state"] == "running")
+    post(base, "/api/speed", {"factor": "max"})
+    finished = wait_status(base, lambda s: s["state"] == "finished", 120)["run_id"]
+    post(base, "/api/speed", {"factor": 1})
+    post(base, "/api/runs", {"duration_s": 3000})  # a live run trains beside the one watched
+    problems: list[str] = []
+    page, viser = open_dashboard(browser, base, problems)
+    other, _ = open_dashboard(browser, base)
+
+    page.locator(f'#runs-table tr[data-run="{finished}"] button.watch').click()
+    page.wait_for_function("() => !tl.live && tl.tEnd === 30")
+    assert page.locator(".tl-mark-friction").count() == 1  # the change at 15 s, marked
+    page.locator("#tl-slider").fill("21.7")
+    page.wait_for_function("() => document.getElementById('tl-info').dataset.t === '21.7'")
+    assert text(page, "#tl-time").startswith("21.7 / 30.0 s")
+    assert "μ = 0.1" in text(page, "#tl-info")
+    head = (
+        float(page.locator("#tl-info").get_attribute("data-head-x")),
+        float(page.locator("#tl-info").get_attribute("data-head-y")),
+    )
+    rows = list(csv.DictReader((runs_dir / finished / "metrics.csv").open()))
+    row = min(rows, key=lambda r: abs(float(r["t_s"]) - 21.7))
+    assert abs(head[0] - float(row["head_x_m"])) < 1e-3 and abs(head[1] - float(row["head_y_m"])) < 1e-3
+    # The curves are the watched run's (30 s long), with the cursor at the time on show.
+    page.wait_for_function("() => state.curvesRun !== null && state.plots.weights.data[0].at(-1) === 30")
+    assert page.locator('[data-plot="plot-weights"]').get_attribute("data-cursor-t") == "21.7"
+
+    # The server drew it into this browser's own view; the other browser's view stays live.
+    key = page.evaluate("tl.key")
+    view = get_json(base, f"/api/views/{key}")
+    assert view["connected"] and not view["live"] and view["run_id"] == finished and view["t_s"] == 21.7
+    other_view = get_json(base, f"/api/views/{other.evaluate('tl.key')}")
+    assert other_view["connected"] and other_view["live"]
+    assert text(other, "#tl-time").startswith("live")
+
+    # Play at x10 moves the time on; Live goes back.
+    page.click("#tl-rate button[data-rate='10']")
+    page.click("#tl-play")
+    page.wait_for_function("() => tl.t > 24")
+    page.click("#tl-live")
+    page.wait_for_function("() => document.getElementById('tl-time').textContent.startsWith('live')")
+    assert get_json(base, f"/api/views/{key}")["live"]
+    OUT.mkdir(exist_ok=True)
+    page.screenshot(path=str(OUT / "timeline.png"))
+    assert problems == [], problems
+    page.close()
+    other.close()

@@ -12,6 +12,7 @@ const $ = (id) => document.getElementById(id);
 const state = {
   info: null, status: null, lastRunId: null, failures: 0,
   maxFriction: null, plots: {}, curvesKey: null, tab: "weights",
+  curvesRun: null, cursorT: null, // timeline.js: another run's curves on show, the time on show
 };
 
 // ------------------------------------------------------------------ API
@@ -138,6 +139,7 @@ function renderStatus(st) {
     state.lastRunId = st.run_id;
     refreshRuns();
   }
+  timelineStatus(st);
 }
 
 async function pollStatus() {
@@ -265,13 +267,14 @@ async function refreshRuns() {
   tbody.replaceChildren();
   if (!rows.length) {
     const tr = document.createElement("tr");
-    cell(tr, "no runs yet", "muted").colSpan = 6;
+    cell(tr, "no runs yet", "muted").colSpan = 7;
     tbody.appendChild(tr);
     return;
   }
   for (const r of rows) {
     const tr = document.createElement("tr");
     if (r.current) tr.className = "current";
+    tr.dataset.run = r.run_id;
     const id = document.createElement("code");
     id.textContent = r.run_id;
     cell(tr, id);
@@ -282,6 +285,16 @@ async function refreshRuns() {
     cell(tr, badge);
     cell(tr, r.sim_time_s == null ? "—" : `${fmt(r.sim_time_s, 1)}${r.duration_s ? " / " + r.duration_s : ""} s`);
     cell(tr, r.seed == null ? "—" : String(r.seed));
+    const watch = document.createElement("button");
+    watch.type = "button";
+    watch.className = "btn btn-small watch";
+    watch.textContent = "Watch";
+    const hasPoses = (r.files || []).includes("pose.bin");
+    watch.disabled = !hasPoses;
+    watch.title = hasPoses ? "replay this run in the 3D view (only in this browser)"
+      : "this run has no pose log (written before pose logs existed, or with pose_log off)";
+    watch.addEventListener("click", () => watchRun(r.run_id));
+    cell(tr, watch);
     const links = document.createElement("span");
     links.className = "links";
     for (const name of LOG_FILES) {
@@ -295,6 +308,7 @@ async function refreshRuns() {
     cell(tr, links);
     tbody.appendChild(tr);
   }
+  markWatched(tl.live ? null : tl.runId);
 }
 
 // The new-run form's placeholders show what an empty field means: the server's config.
@@ -326,7 +340,8 @@ async function start() {
     const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
     const ws = location.protocol === "https:" ? "wss" : "ws";
     const port = state.info.viser_port;
-    $("viser").src = `${location.protocol}//${host}:${port}/?websocket=${ws}://${host}:${port}`;
+    // The view key in the websocket path tells this tab's view apart (timeline.js).
+    $("viser").src = `${location.protocol}//${host}:${port}/?websocket=${ws}://${host}:${port}${viewPath()}`;
   } else {
     $("viser").replaceWith(Object.assign(document.createElement("p"), {
       className: "muted", textContent: "This server runs without the 3D view.",
@@ -342,5 +357,6 @@ async function start() {
 document.addEventListener("DOMContentLoaded", () => {
   setupToken();
   setupControls();
+  setupTimeline();
   start();
 });

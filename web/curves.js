@@ -1,6 +1,7 @@
 // snakecpg dashboard page: the live curves (uPlot, vendored in vendor/), from GET /api/curves.
 // Loaded before app.js, which owns the page's state, the API helper and the polling of the status;
-// these functions run once the page has started (setupPlots, then pollCurves).
+// these functions run once the page has started (setupPlots, then pollCurves). While the 3D view
+// shows another run (timeline.js), the curves are that run's and a cursor marks the time on show.
 "use strict";
 
 const CURVES_PERIOD_MS = 1000;
@@ -8,6 +9,39 @@ const SERIES_COLOURS = { w1: "#d62728", w2: "#1f77b4", w3: "#2ca02c", mu: "#8888
 
 function timeAxis() {
   return { label: "sim time (s)", stroke: "#6b7280", grid: { stroke: "#eef0f3" } };
+}
+
+// The time on show in the 3D view (a scrubbed run), drawn on every time plot as a vertical line.
+function cursorPlugin() {
+  return {
+    hooks: {
+      draw: [(u) => {
+        const t = state.cursorT;
+        if (t == null) return;
+        const x = u.valToPos(t, "x", true);
+        if (!(x >= u.bbox.left && x <= u.bbox.left + u.bbox.width)) return;
+        const ctx = u.ctx;
+        ctx.save();
+        ctx.strokeStyle = "#111827";
+        ctx.lineWidth = 1.5 * (window.devicePixelRatio || 1);
+        ctx.beginPath();
+        ctx.moveTo(x, u.bbox.top);
+        ctx.lineTo(x, u.bbox.top + u.bbox.height);
+        ctx.stroke();
+        ctx.restore();
+      }],
+    },
+  };
+}
+
+function setCursor(t) {
+  if (state.cursorT === t) return;
+  state.cursorT = t;
+  for (const [name, plot] of Object.entries(state.plots)) {
+    if (name === "mn") continue;
+    plot.root.dataset.cursorT = t == null ? "" : String(t);
+    plot.redraw(false);
+  }
 }
 
 function makePlot(id, series, opts = {}) {
@@ -21,6 +55,7 @@ function makePlot(id, series, opts = {}) {
       legend: { live: true },
       cursor: { drag: { x: false, y: false } },
       series: [{ label: opts.xLabel || "t (s)" }, ...series],
+      plugins: opts.xLabel ? [] : [cursorPlugin()],
     },
     series.map(() => []).concat([[]]),
     el,
@@ -87,15 +122,45 @@ function renderCurves(c) {
   state.plots.reward.setData([t, col.reward, col.td_error]);
   state.plots.heading.setData([t, wrapDeg(col.heading_deg), col.target_deg]);
   state.plots.features.setData([t, col.s3, col.s4]);
-  const segments = c.motoneurons_left.map((_, i) => i + 1);
-  state.plots.mn.setData([segments, c.motoneurons_left, c.motoneurons_right]);
+  if (tl.live) showMotoneurons(c.motoneurons_left, c.motoneurons_right);
+}
+
+function showMotoneurons(left, right) {
+  state.plots.mn.setData([left.map((_, i) => i + 1), left, right]);
+}
+
+// A scrubbed run's motoneuron output at the time on show.
+function showPoseCurves(pose) {
+  showMotoneurons(pose.motoneurons_left, pose.motoneurons_right);
+}
+
+// The curves of a run that is not the live one (from its metrics.csv, downsampled on the server).
+async function loadRunCurves(runId) {
+  const st = state.status;
+  if (st && st.run_id === runId) {
+    showLiveCurves();
+    return;
+  }
+  try {
+    const c = await api("GET", `/api/runs/${encodeURIComponent(runId)}/curves?points=800`);
+    if (tl.live || tl.runId !== runId) return; // the user moved on meanwhile
+    state.curvesRun = runId;
+    renderCurves(c);
+  } catch (e) {
+    showInfo(e.message, true);
+  }
+}
+
+function showLiveCurves() {
+  state.curvesRun = null;
+  state.curvesKey = null; // re-render at the next poll
 }
 
 async function pollCurves() {
   try {
     const c = await api("GET", "/api/curves");
     const key = `${c.run_id}:${c.steps}`;
-    if (key !== state.curvesKey) {
+    if (state.curvesRun == null && key !== state.curvesKey) {
       state.curvesKey = key;
       renderCurves(c);
     }
