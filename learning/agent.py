@@ -151,12 +151,13 @@ class LearnerConfig:
     outweighs the forward speed (0.36 m/s), so straight crawling earns -0.25 per step; the pressure to
     lower both drives then leaked into w1, w2 and made 5 of 40 steering-sweep runs fail.
     c = 0.25 is the paper's reward with torques in units of 2 N m."""
-    reward_off_target_speed: bool = False
+    reward_off_target_speed: bool = True
     """Eq. (9) with |y-dot_1| replaced by |(min(x-dot_1, 0), y-dot_1)|: the same while the head moves
     toward the target, the head's whole speed while it moves away, so r = v (cos e - 1) there instead
-    of v (cos e - |sin e|). As written (False), eq. (9) has a local maximum at a heading error of
-    180 deg (-v, against -1.41 v at 135 deg): a snake facing exactly away earns more than one turning
-    back, and a wrong-sign steering gain that holds it there is rewarded."""
+    of v (cos e - |sin e|). As written (False: the paper's eq. (9)), eq. (9) has a local maximum at a
+    heading error of 180 deg (-v, against -1.41 v at 135 deg): a snake facing exactly away earns more
+    than one turning back, and a wrong-sign steering gain that holds it there is rewarded (README
+    "Making the learner robust", item 7: the steering grid 56 of 60 with it, 52 without)."""
     learning: bool = True
     """False freezes every weight (the no-learning comparison run); noise is still applied."""
     initial_weights: tuple[float, float, float] = (0.0, 0.0, 0.0)

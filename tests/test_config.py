@@ -87,5 +87,7 @@ def test_the_first_models_config_file_loads():
     muscle = cfg.system.muscle
     assert (muscle.k_m, muscle.k_s, muscle.tonic_stiffness, muscle.k_d) == (0.5, 0.3, 0.1, 0.05)
     assert cfg.system.model.joint_damping == 0.0 and (cfg.learner.sigma, cfg.learner.lam) == (0.05, 0.9)
-    # The learner as it was: eq. (8) with the plain delta, the policy on the instantaneous s1.
+    # The learner as it was: eq. (8) with the plain delta, the policy on the instantaneous s1, eq. (9)
+    # as written.
     assert (cfg.learner.actor_delta_baseline_steps, cfg.learner.s1_average_steps) == (0.0, 1)
+    assert cfg.learner.reward_off_target_speed is False
