@@ -167,26 +167,37 @@ def whole_records(path: Path) -> bytes:
 
 
 class _Records:
-    """The whole records of one log file, re-read when the file has grown (a live run)."""
+    """The whole records of one log file. When the file has grown (a live run), only the new whole
+    records are read, into a buffer whose capacity doubles: reading a growing log costs what it
+    grew by, not its size."""
 
     def __init__(self, path: Path, magic: bytes) -> None:
         self.path = path
         self.layout = read_layout(path, magic)
         self._size = -1
-        self._data = np.zeros(0, dtype=self.layout.dtype)
+        self._n = 0
+        self._buf = np.zeros(0, dtype=self.layout.dtype)
 
     def refresh(self) -> np.ndarray:
         size = self.path.stat().st_size
         if size != self._size:
             rb = self.layout.dtype.itemsize
-            n = max(0, (size - self.layout.header_bytes) // rb)
-            with open(self.path, "rb") as fh:
-                fh.seek(self.layout.header_bytes)
-                raw = fh.read(n * rb)
-            n = len(raw) // rb  # the file may have been read while a write was under way
-            self._data = np.frombuffer(raw[: n * rb], dtype=self.layout.dtype)
+            start = self.layout.header_bytes + self._n * rb
+            n_new = max(0, (size - start) // rb)
+            if n_new:
+                with open(self.path, "rb") as fh:
+                    fh.seek(start)
+                    raw = fh.read(n_new * rb)
+                n_new = len(raw) // rb  # the file may have been read while a write was under way
+                if self._n + n_new > len(self._buf):
+                    grown = np.zeros(max(2 * len(self._buf), self._n + n_new, 1024), dtype=self.layout.dtype)
+                    grown[: self._n] = self._buf[: self._n]
+                    self._buf = grown
+                new = np.frombuffer(raw[: n_new * rb], dtype=self.layout.dtype)
+                self._buf[self._n : self._n + n_new] = new
+                self._n += n_new
             self._size = size
-        return self._data
+        return self._buf[: self._n]
 
 
 class PoseLog:
