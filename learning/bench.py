@@ -6,7 +6,9 @@
     physics of the workload training really has (sliding and rolling contacts cost the solver about
     twice as many iterations), so (c)/(a') is what everything we add costs;
 (b) the CPG alone (the same number of CPG steps as one simulated second of the coupled system);
-(c) the full training loop: CPG + muscle law + physics + features + learner + metrics.csv logging.
+(c) the full training loop: CPG + muscle law + physics + features + learner + metrics.csv logging
+    + the pose log; (c0) the same without the pose log (``pose_log`` off): (c)/(c0) is what the
+    pose log costs.
 
 Each is timed ``repeats`` times, interleaved, and the best (least disturbed) time is kept: this
 machine is shared and noisy, and ratios measured in one run are what to compare.
@@ -103,7 +105,14 @@ def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats:
     """Measure (a), (b), (c); return real-time factors and ratios."""
     cfg = cfg or ExperimentConfig()
     cpu = _pin_to_one_core()
-    best = {"physics": np.inf, "physics_crawl": np.inf, "cpg": np.inf, "training": np.inf}
+    best = {
+        "physics": np.inf,
+        "physics_crawl": np.inf,
+        "cpg": np.inf,
+        "training": np.inf,
+        "training_no_pose": np.inf,
+    }
+    no_pose = replace(cfg, pose_log=False)
     ctrls = _record_crawl_controls(cfg, sim_s)
     with tempfile.TemporaryDirectory() as runs_dir:
         # Warm-up: compile (or load cached) numba kernels and touch every code path once.
@@ -115,6 +124,7 @@ def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats:
             best["physics_crawl"] = min(best["physics_crawl"], _time_physics_replay(cfg, ctrls))
             best["cpg"] = min(best["cpg"], _time_cpg(cfg, sim_s))
             best["training"] = min(best["training"], time_training(cfg, sim_s, runs_dir))
+            best["training_no_pose"] = min(best["training_no_pose"], time_training(no_pose, sim_s, runs_dir))
     us_per_sim_s = {k: v / sim_s * 1e6 for k, v in best.items()}
     return {
         "sim_seconds_per_measurement": sim_s,
@@ -124,6 +134,8 @@ def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats:
         "physics_crawl_rtf": sim_s / best["physics_crawl"],
         "cpg_rtf": sim_s / best["cpg"],
         "training_rtf": sim_s / best["training"],
+        "training_no_pose_log_rtf": sim_s / best["training_no_pose"],
+        "pose_log_cost": best["training"] / best["training_no_pose"] - 1.0,
         "training_over_physics": best["training"] / best["physics"],
         "training_over_crawl_physics": best["training"] / best["physics_crawl"],
         "cpg_over_physics": best["cpg"] / best["physics"],
@@ -145,7 +157,10 @@ def format_bench(result: dict) -> str:
         f"{CRAWL_LABEL:<34}{us['physics_crawl']:>14,.0f}{result['physics_crawl_rtf']:>13.1f}",
         f"{'(b) CPG alone':<34}{us['cpg']:>14,.0f}{result['cpg_rtf']:>13.1f}",
         f"{'(c) full training loop + logging':<34}{us['training']:>14,.0f}{result['training_rtf']:>13.1f}",
+        f"{'(c0) the same, no pose log':<34}{us['training_no_pose']:>14,.0f}"
+        f"{result['training_no_pose_log_rtf']:>13.1f}",
         f"training_over_physics (c)/(a) = {result['training_over_physics']:.3f}",
         f"training_over_crawl_physics (c)/(a') = {result['training_over_crawl_physics']:.3f}",
+        f"pose log cost (c)/(c0) - 1 = {100 * result['pose_log_cost']:+.1f} %",
     ]
     return "\n".join(lines)

@@ -15,6 +15,11 @@ headless Debian chromium page driven by Playwright, showing the dashboard (and s
   applies the change began (the same clock as this process's ``time.perf_counter()`` on Linux). The
   round trip (the reply comes after that step) is reported too.
 
+``python -m server.bench --scrub`` measures time travel instead (:func:`run_scrub_bench`): the live
+run's real-time factor at max speed alone, with one browser watching it, and with one browser
+scrubbing (playing at x10) a finished run; and the frames of its own timeline view that reach the
+scrubbing browser per second.
+
 Numbers depend on the machine (and on whatever else it runs): compare ratios from one run.
 """
 
@@ -263,10 +268,79 @@ def run_serve_bench(
     return result
 
 
+def _own_pose_frames(frames: list[tuple[float, bytes]]) -> int:
+    """How many of ``frames`` carry a link pose of the receiving browser's own (timeline) scene."""
+    return sum(
+        1
+        for _, payload in frames
+        if isinstance(payload, bytes) and any(is_link_pose(m, own=True) for m in decode_viser_frame(payload))
+    )
+
+
+def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 800)) -> dict[str, Any]:
+    """Time travel's cost: see the module docstring. A 120 s run is trained first (at max speed) to
+    be scrubbed; then a 3000 s run trains at max speed while the windows are measured."""
+    from playwright.sync_api import sync_playwright
+
+    if not os.path.exists(CHROMIUM):
+        raise RuntimeError(f"{CHROMIUM} is missing: apt-get install -y chromium")
+    result: dict[str, Any] = {"window_s": window_s, "viewport": list(viewport), "cpus": os.cpu_count()}
+    with tempfile.TemporaryDirectory() as runs_dir:
+        proc, base = start_server(runs_dir, "--duration-s", "120", "--friction-schedule", "0:1.0,60:0.1")
+        try:
+            wait_status(base, lambda st: st["state"] == "running")
+            post(base, "/api/speed", {"factor": "max"})
+            finished = wait_status(base, lambda st: st["state"] == "finished", 300)["run_id"]
+            post(base, "/api/runs", {"duration_s": 3000})
+            time.sleep(2.0)
+            result["served_rtf_alone"] = served_rtf(base, window_s)
+            with sync_playwright() as pw:
+                browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+                page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
+                frames: list[tuple[float, bytes]] = []
+                page.on(
+                    "websocket",
+                    lambda ws: ws.on(
+                        "framereceived", lambda payload: frames.append((time.perf_counter(), payload))
+                    ),
+                )
+                page.goto(base + "/")
+                page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
+                time.sleep(2.0)
+                result["served_rtf_browser_live"] = served_rtf(base, window_s)
+                page.evaluate(f"watchRun({json.dumps(finished)})")
+                page.wait_for_function("() => !tl.live && tl.t !== null && tl.tEnd > 0")
+                page.click("#tl-rate button[data-rate='10']")
+                page.click("#tl-play")
+                time.sleep(1.0)
+                start = len(frames)
+                t0 = time.perf_counter()
+                result["served_rtf_browser_scrubbing"] = served_rtf(base, window_s)
+                elapsed = time.perf_counter() - t0
+                window = frames[start:]
+                result["scrub_frames_per_s"] = _own_pose_frames(window) / elapsed
+                result["scrubbed_to_s"] = page.evaluate("tl.t")
+                browser.close()
+            result["served_rtf_alone_after"] = served_rtf(base, window_s)
+        finally:
+            stop_server(proc, signal.SIGINT)
+    alone = (result["served_rtf_alone"] + result["served_rtf_alone_after"]) / 2
+    result["ratio_scrubbing_to_alone"] = result["served_rtf_browser_scrubbing"] / alone
+    result["ratio_browser_live_to_alone"] = result["served_rtf_browser_live"] / alone
+    result["ratio_scrubbing_to_browser_live"] = (
+        result["served_rtf_browser_scrubbing"] / result["served_rtf_browser_live"]
+    )
+    return result
+
+
 if __name__ == "__main__":
     import argparse
 
     parser = argparse.ArgumentParser(prog="python -m server.bench", description=__doc__.split("\n")[0])
     parser.add_argument("--load", action="store_true", help="only the load measurement (about 80 s)")
+    parser.add_argument("--scrub", action="store_true", help="only time travel's cost (about 70 s)")
     args = parser.parse_args()
-    print(json.dumps(run_load_bench() if args.load else run_serve_bench(), indent=2))
+    if args.scrub:
+        print(json.dumps(run_scrub_bench(), indent=2))
+    else:
+        print(json.dumps(run_load_bench() if args.load else run_serve_bench(), indent=2))
