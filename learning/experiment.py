@@ -321,11 +321,12 @@ class Trainer:
         folder = self.folder
         if folder is not None:
             if self.step_index % self.cfg.log_every == 0:
-                folder.add_row(rec.row())
+                folder.add_row(rec.row(), flush=False)
             pose = folder.pose
             if pose is not None:
                 mn = s.motoneurons() if pose.wants_motoneurons(self.step_index) else None
                 folder.add_pose(self.step_index, rec.t_s, s.data.qpos, mn)
+            folder.maybe_flush()  # the step's row and pose record in the same flush
         if self.step_index >= self.n_steps_total:
             self.state = RunState.FINISHED
         return rec

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import struct
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -177,17 +178,30 @@ class _Records:
         self._size = -1
         self._n = 0
         self._buf = np.zeros(0, dtype=self.layout.dtype)
+        self._lock = threading.Lock()
+        """Readers in several threads (the API's and the viewer's) must not append the same new
+        records twice."""
 
     def refresh(self) -> np.ndarray:
-        size = self.path.stat().st_size
+        with self._lock:
+            return self._refresh()
+
+    def _refresh(self) -> np.ndarray:
+        try:
+            size = self.path.stat().st_size
+        except OSError as exc:
+            raise PoseLogError(f"{self.path.name}: cannot be read ({exc.strerror})") from None
         if size != self._size:
             rb = self.layout.dtype.itemsize
             start = self.layout.header_bytes + self._n * rb
             n_new = max(0, (size - start) // rb)
             if n_new:
-                with open(self.path, "rb") as fh:
-                    fh.seek(start)
-                    raw = fh.read(n_new * rb)
+                try:
+                    with open(self.path, "rb") as fh:
+                        fh.seek(start)
+                        raw = fh.read(n_new * rb)
+                except OSError as exc:
+                    raise PoseLogError(f"{self.path.name}: cannot be read ({exc.strerror})") from None
                 n_new = len(raw) // rb  # the file may have been read while a write was under way
                 if self._n + n_new > len(self._buf):
                     grown = np.zeros(max(2 * len(self._buf), self._n + n_new, 1024), dtype=self.layout.dtype)
@@ -201,7 +215,7 @@ class _Records:
 
 
 class PoseLog:
-    """Reads a run folder's pose log (also while the run still writes it)."""
+    """Reads a run folder's pose log (also while the run still writes it). Thread-safe."""
 
     def __init__(self, run_dir: Path) -> None:
         run_dir = Path(run_dir)

@@ -96,23 +96,27 @@ class RunFolder:
         """Start the pose log (pose.bin, motoneurons.bin), flushed together with metrics.csv."""
         self.pose = PoseLogWriter(self.path, nq, n_segments, dt_s, mn_every)
 
-    def _maybe_flush(self) -> None:
+    def maybe_flush(self) -> None:
+        """Write what was collected if the last write is :data:`FLUSH_INTERVAL_S` old: a step's row
+        and its pose record reach the disk in the same flush."""
         now = time.perf_counter()
         if now - self._last_flush >= FLUSH_INTERVAL_S:
             self.flush()
             self._last_flush = now
 
-    def add_row(self, values: Sequence[float]) -> None:
-        """Collect one metrics.csv row; write the collected rows if the last write is
-        :data:`FLUSH_INTERVAL_S` old."""
+    def add_row(self, values: Sequence[float], flush: bool = True) -> None:
+        """Collect one metrics.csv row; write the collected rows (and pose records) if the last write
+        is :data:`FLUSH_INTERVAL_S` old (unless ``flush`` is False: the caller calls
+        :meth:`maybe_flush` once it has collected the whole step)."""
         self._rows.append(",".join(f"{v:.9g}" for v in values))
-        self._maybe_flush()
+        if flush:
+            self.maybe_flush()
 
     def add_pose(self, step_index: int, t_s: float, qpos: np.ndarray, motoneurons: np.ndarray | None) -> None:
-        """Collect one pose record (see :meth:`learning.pose_log.PoseLogWriter.add`)."""
+        """Collect one pose record (see :meth:`learning.pose_log.PoseLogWriter.add`); written by the
+        next flush."""
         if self.pose is not None:
             self.pose.add(step_index, t_s, qpos, motoneurons)
-            self._maybe_flush()
 
     def flush(self) -> None:
         """Write the metrics rows and pose records collected since the last flush (whole lines and

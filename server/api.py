@@ -18,9 +18,10 @@ from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from pydantic import BaseModel, ConfigDict, Field, create_model
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, create_model
 
 from learning.config import MAX_FRICTION, ConfigError, ExperimentConfig, Friction, merge, patch_model
+from learning.pose_log import PoseLogError
 from learning.states import RunState
 from server import runs
 from server.commands import (
@@ -174,7 +175,7 @@ class ViewRequest(BaseModel):
     t_s: StrictFinite | None = Field(
         None, description="sim time to show (s); null: the time on show now (or the run's start)"
     )
-    playing: bool = Field(False, description="play from t_s on at ``rate``; false: hold t_s")
+    playing: StrictBool = Field(False, description="play from t_s on at ``rate``; false: hold t_s")
     rate: Literal[1, 10] = Field(1, description="sim seconds per wall second while playing (x1 or x10)")
 
 
@@ -240,8 +241,16 @@ def _poses(request: Request, run_id: str) -> RunPoses:
         raise HTTPException(409, str(exc)) from None
 
 
+def _reading(fn, *args):
+    """``fn(*args)`` on a run's pose log; 409 if the log cannot be read (deleted under the server)."""
+    try:
+        return fn(*args)
+    except PoseLogError as exc:
+        raise HTTPException(409, f"the pose log cannot be read: {exc}") from None
+
+
 def _range_or_409(poses: RunPoses) -> tuple[float, float]:
-    t_range = poses.time_range()
+    t_range = _reading(poses.time_range)
     if t_range is None:
         raise HTTPException(409, f"run {poses.run_id} has no logged step yet")
     return t_range
@@ -305,9 +314,9 @@ def _view_reply(request: Request, state: ViewState) -> ViewReply:
         poses = request.app.state.poses.get(state.run_dir)
     except NoPoseLog as exc:
         raise HTTPException(409, str(exc)) from None
-    t_range = poses.time_range()
+    t_range = _reading(poses.time_range)
     t = state.time_at(time.perf_counter(), t_range)
-    at = poses.pose_at(t)
+    at = _reading(poses.pose_at, t)
     return ViewReply(
         **base,
         live=False,
@@ -444,7 +453,7 @@ async def run_pose(
     run without a pose log)."""
     poses = _poses(request, run_id)
     _check_time(t_s, _range_or_409(poses), ["query", "t_s"])
-    at = await run_in_threadpool(poses.pose_at, t_s)
+    at = await run_in_threadpool(_reading, poses.pose_at, t_s)
     if at is None:  # pragma: no cover - the range check saw a logged step
         raise HTTPException(409, f"run {run_id} has no logged step yet")
     return _pose_reply(at)
@@ -454,12 +463,12 @@ async def run_pose(
 async def run_timeline(run_id: str, request: Request) -> TimelineReply:
     """The run's logged time range and its friction and target changes (the timeline's marks)."""
     poses = _poses(request, run_id)
-    t_range = poses.time_range()
+    t_range = _reading(poses.time_range)
     return TimelineReply(
         run_id=run_id,
         t_start_s=t_range[0] if t_range else None,
         t_end_s=t_range[1] if t_range else None,
-        steps=poses.steps(),
+        steps=_reading(poses.steps),
         live=_is_live(request, run_id),
         initial_friction=poses.cfg.friction_schedule[0][1],
         initial_target_deg=poses.cfg.target_heading_deg,

@@ -200,13 +200,16 @@ class RunPosesCache:
         self._lock = threading.Lock()
 
     def get(self, run_dir: Path) -> RunPoses:
-        """Raises :class:`NoPoseLog` for a run without a readable pose log."""
+        """Raises :class:`NoPoseLog` for a run without a readable pose log (also one whose pose log
+        went away since it was first read)."""
         key = Path(run_dir)
         with self._lock:
             item = self._items.get(key)
             if item is not None:
-                self._items.move_to_end(key)
-                return item
+                if PoseLog.exists(key):
+                    self._items.move_to_end(key)
+                    return item
+                del self._items[key]
         item = RunPoses(key)
         with self._lock:
             self._items[key] = item

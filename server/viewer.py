@@ -16,9 +16,10 @@ import numpy as np
 import viser
 
 from learning.config import ExperimentConfig
+from learning.pose_log import PoseLogError
 from server.frames import Frame, make_frame
 from server.history import TrailBuffer
-from server.panel import ViewPanel
+from server.panel import ClientView, ViewPanel
 from server.scene import SnakeScene
 from server.status import Status
 from server.timeline import NoPoseLog, RunPoses, RunPosesCache, ViewRegistry
@@ -87,34 +88,44 @@ class ViserViewer:
         for client_id, view in views.items():
             if view.key is None:
                 continue
-            state = self.views.get(view.key)
-            scrub = self._scrubs.get(client_id)
-            if state.live or state.run_dir is None:
-                if scrub is not None:
-                    self._end_scrub(client_id)
-                continue
             try:
-                poses = self._poses.get(state.run_dir)
-            except NoPoseLog:
-                continue
-            t = state.time_at(now, poses.time_range())
-            if scrub is None or scrub.run_dir != state.run_dir:
-                if scrub is not None:
-                    self._end_scrub(client_id)
-                scrub = self._start_scrub(view.client, client_id, poses)
-            if now - scrub.trail_at >= TRAIL_REFRESH_S:
-                self._grow_trail(scrub, poses, now)
-            if scrub.shown_t == t:
-                continue
-            at = poses.pose_at(t, interpolate=state.playing)
-            if at is None:
-                continue
-            frame = make_frame(at.run_id, at.t_s, at.pose, poses.model_cfg, at.target_deg, at.friction)
-            scrub.scene.frame(frame)
-            scrub.shown_t = t
-            scrub.frames += 1
-            self.scrub_frames += 1
-            self.panel.follow_one(view, np.array([*frame.centroid_xy, 0.0]))
+                self._tick_one(client_id, view, now)
+            except PoseLogError:
+                continue  # a pose log deleted under the server: nothing to draw
+            except Exception:  # a browser that just left, or a bug: never stop the others or training
+                log.exception("timeline view of client %s", client_id)
+
+    def _tick_one(self, client_id: int, view: ClientView, now: float) -> None:
+        """One browser's view: end, start or move its own scene as its view state says."""
+        assert view.key is not None
+        state = self.views.get(view.key)
+        scrub = self._scrubs.get(client_id)
+        if state.live or state.run_dir is None:
+            if scrub is not None:
+                self._end_scrub(client_id)
+            return
+        try:
+            poses = self._poses.get(state.run_dir)
+        except NoPoseLog:
+            return
+        t = state.time_at(now, poses.time_range())
+        if scrub is None or scrub.run_dir != state.run_dir:
+            if scrub is not None:
+                self._end_scrub(client_id)
+            scrub = self._start_scrub(view.client, client_id, poses)
+        if now - scrub.trail_at >= TRAIL_REFRESH_S:
+            self._grow_trail(scrub, poses, now)
+        if scrub.shown_t == t:
+            return
+        at = poses.pose_at(t, interpolate=state.playing)
+        if at is None:
+            return
+        frame = make_frame(at.run_id, at.t_s, at.pose, poses.model_cfg, at.target_deg, at.friction)
+        scrub.scene.frame(frame)
+        scrub.shown_t = t
+        scrub.frames += 1
+        self.scrub_frames += 1
+        self.panel.follow_one(view, np.array([*frame.centroid_xy, 0.0]))
 
     def _start_scrub(self, client: viser.ClientHandle, client_id: int, poses: RunPoses) -> _Scrub:
         scene = SnakeScene(
