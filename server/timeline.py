@@ -18,7 +18,7 @@ import json
 import re
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
@@ -36,7 +36,6 @@ VIEW_KEY_RE = re.compile(r"^[0-9a-f]{16,64}$")
 VIEW_PATH_PREFIX = "/view/"
 MAX_VIEWS = 256
 """At most this many view states are kept (the least recently set ones go first)."""
-PLAY_RATES = (1.0, 10.0)
 
 
 class NoPoseLog(LookupError):
@@ -267,12 +266,6 @@ class ViewRegistry:
         """The view's state (live if it was never set)."""
         with self._lock:
             return self._states.get(key) or ViewState(key=key)
-
-    def pin(self, key: str, now: float, t_range: tuple[float, float] | None) -> ViewState:
-        """The state re-anchored at ``now`` (its time carried over), so a change of rate or a pause
-        continues from the time on show."""
-        st = self.get(key)
-        return replace(st, t_anchor_s=st.time_at(now, t_range), wall_anchor_s=now)
 
     def attach(self, key: str) -> None:
         with self._lock:

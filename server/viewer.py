@@ -156,10 +156,3 @@ class ViserViewer:
             scrub.trail.append(float(x), float(y), float(mu))
         scrub.trail_points = len(path)
         scrub.scene.trail(scrub.trail)
-
-    def scrub_frames_of(self, key: str) -> int:
-        """Frames drawn so far into the view with ``key`` (0 if it is not scrubbing)."""
-        for view in self.panel.views():
-            if view.key == key and view.client.client_id in self._scrubs:
-                return self._scrubs[view.client.client_id].frames
-        return 0
