@@ -1,4 +1,4 @@
-"""The ``snakecpg`` command: train, bench, reproduce, sweep (and serve, the dashboard).
+"""The ``snakecpg`` command: train, bench, reproduce, sweep, experiment (and serve, the dashboard).
 
 The CLI lives in ``server`` because it is the outermost layer: it may import every package, and no
 package imports it.
@@ -143,6 +143,60 @@ def cmd_bench(args: argparse.Namespace) -> int:
     cfg = build_config(args)
     result = run_bench(cfg, sim_s=args.sim_seconds, repeats=args.repeats)
     print(json.dumps(result) if args.json else format_bench(result))
+    return 0
+
+
+def cmd_experiment_list(args: argparse.Namespace) -> int:
+    from learning.study import load_study, shipped
+
+    for name, path in shipped().items():
+        study = load_study(path)
+        first = study.description.strip().split("\n")[0]
+        print(f"{name:<16} {len(study.runs()):>4} runs  {first}")
+        if args.verbose:
+            print(f"{'':<16} {path}")
+    return 0
+
+
+def cmd_experiment_run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from learning.study import find_study, format_report, run_study, study_report
+
+    study = find_study(args.experiment)
+    folder = Path(args.out) if args.out else Path(args.experiments_dir) / study.name
+    runs = study.runs()
+    bar = tqdm(total=len(runs), unit="run", dynamic_ncols=True, disable=args.quiet)
+    seen = {"done": 0}
+
+    def progress(result: dict, counts: dict) -> None:
+        bar.set_postfix_str(", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+        bar.update(1)
+        seen["done"] += 1
+
+    from learning.study import StudyFolder
+
+    already = sum(1 for st in StudyFolder(folder, study).states().values() if st in ("finished", "failed"))
+    bar.update(already)
+    try:
+        run_study(study, folder, engine=args.engine, jobs=args.jobs, address=args.address, progress=progress)
+    finally:
+        bar.close()
+    if not args.quiet:
+        print(format_report(study_report(folder)))
+    print(folder)
+    return 0
+
+
+def cmd_experiment_report(args: argparse.Namespace) -> int:
+    from learning.study import format_report, study_report, write_figures
+
+    report = study_report(args.folder)
+    if not args.no_figures:
+        report["figures"] = write_figures(args.folder)
+    print(json.dumps(report) if args.json else format_report(report))
     return 0
 
 
@@ -319,6 +373,26 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.json")
     add_config_flags(p)
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("experiment", help="experiments as files: list, run (local pool or Ray), report")
+    esub = p.add_subparsers(dest="experiment_command", required=True)
+    e = esub.add_parser("list", help="the shipped experiments")
+    e.add_argument("--verbose", action="store_true", help="also the file of each")
+    e.set_defaults(func=cmd_experiment_list)
+    e = esub.add_parser("run", help="run an experiment (resumable: finished runs are kept)")
+    e.add_argument("experiment", metavar="FILE.toml|NAME", help="an experiment file, or a shipped name")
+    e.add_argument("--engine", choices=("local", "ray"), default="local")
+    e.add_argument("--jobs", type=int, default=2, help="runs at once (local: processes; ray: CPUs started)")
+    e.add_argument("--address", default=None, help="ray: join this cluster (auto, or HOST:PORT)")
+    e.add_argument("--out", default=None, metavar="DIR", help="the experiment folder (default DIR/NAME)")
+    e.add_argument("--experiments-dir", default="experiments", metavar="DIR")
+    e.add_argument("--quiet", action="store_true", help="no progress bar and no report")
+    e.set_defaults(func=cmd_experiment_run)
+    e = esub.add_parser("report", help="statistics (and figures) of an experiment folder")
+    e.add_argument("folder", metavar="DIR")
+    e.add_argument("--json", action="store_true", help="one JSON object")
+    e.add_argument("--no-figures", action="store_true", help="skip the figures")
+    e.set_defaults(func=cmd_experiment_report)
 
     p = sub.add_parser("replay", help="re-run a run folder (config + recorded friction changes), compare")
     p.add_argument("run_dir", metavar="RUN_DIR")
