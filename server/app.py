@@ -34,6 +34,7 @@ from fastapi.staticfiles import StaticFiles
 
 from learning.config import ConfigError, ExperimentConfig, from_dict, merge, to_dict
 from server import api
+from server.experiments import ExperimentProcesses
 from server.security import GuardMiddleware
 from server.timeline import RunPosesCache, ViewRegistry
 from server.worker import TrainingWorker
@@ -170,6 +171,7 @@ def create_app(settings: Settings) -> FastAPI:
         finally:
             # Joining may take a few seconds (closing the run writes summary.json and the plots).
             await asyncio.to_thread(worker.stop)
+            await asyncio.to_thread(app.state.experiment_procs.stop_all)
             viser_server.stop()
 
     app = FastAPI(
@@ -185,12 +187,15 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.make_config = make_config
     app.state.base_config_dict = base_dict
     app.state.views = ViewRegistry()
+    app.state.experiment_procs = ExperimentProcesses()
     app.state.poses = RunPosesCache(size=8)
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.include_router(api.status_router)
     app.include_router(api.control_router)
     app.include_router(api.runs_router)
     app.include_router(api.views_router)
+    app.include_router(api.experiments_router)
+    app.include_router(api.compare_router)
 
     @app.middleware("http")
     async def headers(request: Request, call_next):

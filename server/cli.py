@@ -385,7 +385,12 @@ def make_parser() -> argparse.ArgumentParser:
     e.add_argument("--jobs", type=int, default=2, help="runs at once (local: processes; ray: CPUs started)")
     e.add_argument("--address", default=None, help="ray: join this cluster (auto, or HOST:PORT)")
     e.add_argument("--out", default=None, metavar="DIR", help="the experiment folder (default DIR/NAME)")
-    e.add_argument("--experiments-dir", default="experiments", metavar="DIR")
+    e.add_argument(
+        "--experiments-dir",
+        default=f"{DEFAULT_RUNS_DIR}/experiments",
+        metavar="DIR",
+        help="where experiment folders go (default runs/experiments: the dashboard lists them)",
+    )
     e.add_argument("--quiet", action="store_true", help="no progress bar and no report")
     e.set_defaults(func=cmd_experiment_run)
     e = esub.add_parser("report", help="statistics (and figures) of an experiment folder")
