@@ -267,7 +267,7 @@ async function refreshRuns() {
   tbody.replaceChildren();
   if (!rows.length) {
     const tr = document.createElement("tr");
-    cell(tr, "no runs yet", "muted").colSpan = 7;
+    cell(tr, "no runs yet", "muted").colSpan = 8;
     tbody.appendChild(tr);
     return;
   }
@@ -275,6 +275,15 @@ async function refreshRuns() {
     const tr = document.createElement("tr");
     if (r.current) tr.className = "current";
     tr.dataset.run = r.run_id;
+    const pick = document.createElement("input");
+    pick.type = "checkbox";
+    pick.className = "cmp";
+    pick.value = r.run_id;
+    pick.checked = cmp.ids.includes(r.run_id);
+    pick.title = "compare this run's curves (Compare, below)";
+    pick.setAttribute("aria-label", "compare " + r.run_id);
+    pick.addEventListener("change", () => compareToggle(r.run_id, pick.checked));
+    cell(tr, pick);
     const id = document.createElement("code");
     id.textContent = r.run_id;
     cell(tr, id);
@@ -358,5 +367,6 @@ document.addEventListener("DOMContentLoaded", () => {
   setupToken();
   setupControls();
   setupTimeline();
+  setupExperiments();
   start();
 });
