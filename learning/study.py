@@ -132,6 +132,13 @@ class Study:
     def config(self, run: StudyRun) -> ExperimentConfig:
         return from_dict(ExperimentConfig, merge(self.base, run.overrides))
 
+    def digest(self) -> str:
+        """A hash of every run's id and whole config: two files with the same digest run the same."""
+        import hashlib
+
+        doc = [[r.run_id, to_dict(self.config(r))] for r in self.runs()]
+        return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
     def cell_of(self, run: StudyRun) -> str:
         """The run's grid cell: its params except the seed (the runs of a cell differ by seed only)."""
         parts = [f"{k}={_short(v)}" for k, v in run.params.items() if k != "seed"]
@@ -172,10 +179,7 @@ def parse_study(doc: dict[str, Any], text: str = "") -> Study:
     base = doc.get("base", {})
     if not isinstance(base, dict):
         raise _fail("base", "must be a table of config fields")
-    try:
-        from_dict(ExperimentConfig, base)
-    except ConfigError as exc:
-        raise ConfigError(f"base.{exc}") from None
+    from_dict(ExperimentConfig, base, path="base")  # ConfigError naming base.<field>
     grid_doc = doc.get("grid", {})
     if not isinstance(grid_doc, dict):
         raise _fail("grid", "must be a table: dotted config field -> list of values")
@@ -227,7 +231,7 @@ def parse_study(doc: dict[str, Any], text: str = "") -> Study:
             raise _fail("success.phases", f'must be "all" or "last", got {success.phases!r}')
         if not isinstance(success.forward, bool):
             raise _fail("success.forward", "must be true or false")
-    study = Study(name, description, base, grid, cases, success, text)
+    study = Study(name, description, base, grid, cases, success, text or to_toml(doc))
     runs = study.runs()
     for run in runs:  # every run's whole config, before any starts
         try:
@@ -237,6 +241,37 @@ def parse_study(doc: dict[str, Any], text: str = "") -> Study:
     if len({r.run_id for r in runs}) != len(runs):  # pragma: no cover - the index makes them unique
         raise ConfigError("two runs got the same id")
     return study
+
+
+def to_toml(doc: dict[str, Any]) -> str:
+    """An experiment document as TOML (what :func:`parse_study` reads): top-level values, then one
+    table per key (``cases`` as one table per case)."""
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, int | float):
+            return repr(v)
+        if isinstance(v, list | tuple):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f"{json.dumps(k)} = {value(x)}" for k, x in v.items()) + "}"
+        raise ConfigError(f"cannot write {v!r} as TOML")
+
+    lines = [f"{k} = {value(v)}" for k, v in doc.items() if not isinstance(v, dict)]
+    for table, body in doc.items():
+        if not isinstance(body, dict):
+            continue
+        if table == "cases":
+            for case, fields in body.items():
+                lines.append(f"\n[cases.{json.dumps(case)}]")
+                lines.extend(f"{json.dumps(k)} = {value(v)}" for k, v in fields.items())
+            continue
+        lines.append(f"\n[{table}]")
+        lines.extend(f"{json.dumps(k)} = {value(v)}" for k, v in body.items())
+    return "\n".join(lines) + "\n"
 
 
 def load_study(path: str | Path) -> Study:
@@ -283,9 +318,13 @@ def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
 
 
+PLOT_FILES = ("weights.png", "trajectory.png")
+
+
 def run_state(run_dir: Path) -> str:
-    """ "finished" or "failed" (summary.json says so), "interrupted" (a folder without a summary),
-    or "pending" (no folder)."""
+    """The run's state from its folder: finished or failed (summary.json says so), interrupted (a
+    folder without a summary), or pending (no folder). A finished run whose plots are missing (killed
+    while drawing them) is still finished: :func:`run_study` draws them."""
     if not run_dir.is_dir():
         return "pending"
     try:
@@ -366,6 +405,7 @@ class StudyFolder:
                 "description": self.study.description,
                 "file": self.study.text,
                 "engine": engine,
+                "digest": self.study.digest(),
                 "created_utc": old.get("created_utc", _now()),
                 "updated_utc": _now(),
                 "n_runs": len(runs),
@@ -403,10 +443,11 @@ def run_study(
     """Run the experiment's runs that are not finished (or failed) yet into ``folder``; resumable:
     finished and failed runs are kept, interrupted ones are done again from the start. Returns the
     folder. ``progress(result, counts)`` is called after each run."""
+    if engine not in ("local", "ray"):
+        raise ConfigError(f"engine: must be local or ray, got {engine!r}")
     sf = StudyFolder(Path(folder), study)
-    sf.path.mkdir(parents=True, exist_ok=True)
-    sf.runs_dir.mkdir(exist_ok=True)
     doc_path = sf.path / EXPERIMENT_FILE
+    digest = study.digest()
     if doc_path.is_file():
         try:
             previous = json.loads(doc_path.read_text())
@@ -417,23 +458,36 @@ def run_study(
                 f"{sf.path} holds experiment {previous.get('name')!r}, not {study.name!r}: "
                 "choose another --out"
             )
+        if previous.get("digest") not in (None, digest):
+            raise ConfigError(
+                f"{sf.path} holds another version of experiment {study.name!r} (its runs' configs "
+                "differ): choose another --out, or delete the folder to start again"
+            )
+    sf.path.mkdir(parents=True, exist_ok=True)
+    sf.runs_dir.mkdir(exist_ok=True)
     states = sf.states()
     errors: dict[str, str] = {}
+    for r in study.runs():
+        run_dir = sf.runs_dir / r.run_id
+        if states[r.run_id] == "finished" and not all((run_dir / f).is_file() for f in PLOT_FILES):
+            from learning.plots import write_plots
+
+            write_plots(run_dir)  # it was killed while drawing them
     todo = [r for r in study.runs() if states[r.run_id] in ("pending", "interrupted")]
     for r in todo:
         if (sf.runs_dir / r.run_id).exists():
             shutil.rmtree(sf.runs_dir / r.run_id)  # an interrupted run starts again
-        states[r.run_id] = "running"
+        states[r.run_id] = "pending"
     sf.write(states, errors, engine)
     tasks = [(to_dict(study.config(r)), str(sf.runs_dir), r.run_id) for r in todo]
+    if not tasks:
+        return sf
     if engine == "local":
         runner = local_engine(jobs)
-    elif engine == "ray":
+    else:
         from learning.ray_engine import ray_engine
 
         runner = ray_engine(jobs, address)
-    else:
-        raise ConfigError(f"engine: must be local or ray, got {engine!r}")
     try:
         for result in runner(_run_one, tasks):
             states[result["run_id"]] = (
@@ -445,12 +499,11 @@ def run_study(
             if progress is not None:
                 progress(result, _counts(states))
     finally:
-        # What did not finish (a killed driver, Ctrl-C) is interrupted: the next run redoes it.
+        # What did not finish (a killed driver, Ctrl-C): a run that started is interrupted, the
+        # others stay pending; running the experiment again does both.
         for run_id, st in states.items():
-            if st == "running":
+            if st == "pending":
                 states[run_id] = run_state(sf.runs_dir / run_id)
-                if states[run_id] == "pending":
-                    states[run_id] = "interrupted"
         sf.write(states, errors, engine)
     return sf
 
@@ -624,7 +677,7 @@ def write_figures(folder: str | Path, points: int = 600) -> list[str]:
             continue
         idx = np.unique(np.linspace(0, n - 1, min(points, n)).astype(int))
         t = data[0][1]["t_s"][idx]
-        slug = re.sub(r"[^0-9A-Za-z_.-]+", "_", cell).strip("_") or "all"
+        slug = re.sub(r"[^0-9A-Za-z_.-]+", "_", cell.replace("+", "p")).strip("_") or "all"
         label = f"{study.name}: {cell} ({len(data)} seeds)"
 
         fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)

@@ -24,7 +24,16 @@ from typing import Any
 import numpy as np
 
 from learning.config import ConfigError
-from learning.study import EXPERIMENT_FILE, RUNS_SUBDIR, find_study, parse_study, shipped, study_report
+from learning.study import (
+    EXPERIMENT_FILE,
+    RUNS_SUBDIR,
+    find_study,
+    parse_study,
+    run_state,
+    shipped,
+    study_report,
+    to_toml,
+)
 from server import runs as run_folders
 
 EXPERIMENTS_SUBDIR = "experiments"
@@ -106,12 +115,28 @@ class ExperimentProcesses:
                     pass
 
 
-def _progress(doc: dict[str, Any], alive: bool) -> dict[str, int]:
-    counts = {"finished": 0, "failed": 0, "running": 0, "pending": 0, "interrupted": 0}
+def _run_states(path: Path, doc: dict[str, Any], alive: bool) -> dict[str, str]:
+    """Each run's state: experiment.json's, except that a run not done yet whose folder exists
+    without a summary has started: "running" while the experiment's process lives, else
+    "interrupted"."""
+    out = {}
     for run in doc.get("runs", []):
         state = run.get("state", "pending")
-        if state == "running" and not alive:
-            state = "interrupted"
+        if state not in ("finished", "failed"):
+            on_disk = run_state(path / RUNS_SUBDIR / run["run_id"])
+            if on_disk in ("finished", "failed"):
+                state = on_disk
+            elif on_disk == "interrupted":
+                state = "running" if alive else "interrupted"
+            else:
+                state = "pending"
+        out[run["run_id"]] = state
+    return out
+
+
+def _progress(states: dict[str, str]) -> dict[str, int]:
+    counts = {"finished": 0, "failed": 0, "running": 0, "pending": 0, "interrupted": 0}
+    for state in states.values():
         counts[state] = counts.get(state, 0) + 1
     return counts
 
@@ -120,7 +145,7 @@ def describe(path: Path, procs: ExperimentProcesses) -> dict[str, Any]:
     """One row of the experiments list."""
     doc = json.loads((path / EXPERIMENT_FILE).read_text())
     alive = procs.alive(path.name)
-    counts = _progress(doc, alive)
+    counts = _progress(_run_states(path, doc, alive))
     n = int(doc.get("n_runs", len(doc.get("runs", []))))
     done = counts["finished"] + counts["failed"]
     state = "running" if alive else ("finished" if done == n else "interrupted" if done < n else "finished")
@@ -162,13 +187,10 @@ def list_experiments(runs_dir: Path, procs: ExperimentProcesses) -> list[dict[st
 def experiment_detail(path: Path, procs: ExperimentProcesses) -> dict[str, Any]:
     """The experiment's row, its runs (with their state) and its report."""
     doc = json.loads((path / EXPERIMENT_FILE).read_text())
-    alive = procs.alive(path.name)
-    runs = []
-    for run in doc.get("runs", []):
-        state = run.get("state", "pending")
-        if state == "running" and not alive:
-            state = "interrupted"
-        runs.append({**run, "state": state, "id": f"{path.name}/{run['run_id']}"})
+    states = _run_states(path, doc, procs.alive(path.name))
+    runs = [
+        {**run, "state": states[run["run_id"]], "id": f"{path.name}/{run['run_id']}"} for run in doc["runs"]
+    ]
     return {**describe(path, procs), "runs": runs, "report": study_report(path), "file": doc.get("file", "")}
 
 
@@ -196,7 +218,7 @@ def start_experiment(
     folder.mkdir(parents=True)
     experiment_id = folder.name
     file = folder / "experiment.toml"
-    file.write_text(_toml(doc))
+    file.write_text(to_toml(doc))
     cmd = [sys.executable, "-m", "server.cli", "experiment", "run", str(file), "--out", str(folder)]
     cmd += ["--jobs", str(jobs), "--quiet"]
     procs.start(experiment_id, cmd, folder / "driver.log")
@@ -206,37 +228,6 @@ def start_experiment(
         "n_runs": len(parse_study(doc).runs()),
         "jobs": jobs,
     }
-
-
-def _toml(doc: dict[str, Any]) -> str:
-    """A (flat enough) experiment document as TOML: top-level strings, then tables of scalars, lists
-    and one level of sub-tables (cases)."""
-
-    def value(v: Any) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, int | float):
-            return repr(v)
-        if isinstance(v, list | tuple):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{" + ", ".join(f"{json.dumps(k)} = {value(x)}" for k, x in v.items()) + "}"
-        raise TypeError(f"cannot write {v!r} as TOML")
-
-    lines = [f"{k} = {value(v)}" for k, v in doc.items() if not isinstance(v, dict)]
-    for table, body in doc.items():
-        if not isinstance(body, dict):
-            continue
-        if table == "cases":
-            for case, fields in body.items():
-                lines.append(f"\n[cases.{json.dumps(case)}]")
-                lines.extend(f"{json.dumps(k)} = {value(v)}" for k, v in fields.items())
-            continue
-        lines.append(f"\n[{table}]")
-        lines.extend(f"{json.dumps(k)} = {value(v)}" for k, v in body.items())
-    return "\n".join(lines) + "\n"
 
 
 # ---------------------------------------------------------------------- compare

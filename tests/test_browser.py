@@ -220,3 +220,34 @@ def test_a_finished_run_opens_in_the_timeline_and_scrubs_in_this_browser_only(br
     assert problems == [], problems
     page.close()
     other.close()
+
+
+def test_the_compare_view_shows_two_finished_runs_and_their_mean(browser, serve, tmp_path):
+    """An experiment of two seeds (one grid cell) run into the runs folder: the Experiments view lists
+    it finished, its report shows 2/2 done, and Compare draws both runs and their mean, which is the
+    mean of the two curves the page drew."""
+    from learning.study import parse_study, run_study
+
+    runs_dir = tmp_path / "compare-runs"
+    study = parse_study({"name": "two-seeds", "base": {"duration_s": 6}, "grid": {"seed": [0, 1]}})
+    run_study(study, runs_dir / "experiments" / "two-seeds", jobs=1)
+    _, base = serve(runs_dir, "--no-autostart")
+    problems: list[str] = []
+    page, _ = open_dashboard(browser, base, problems)
+
+    page.locator('#exp-table tr[data-experiment="two-seeds"] button.open').click()
+    page.wait_for_function("() => !document.getElementById('exp-detail').hidden")
+    assert "2 of 2 runs done" in text(page, "#exp-detail-h")
+    page.click("#exp-compare")
+    page.wait_for_function("() => document.getElementById('plot-compare').dataset.runs === '2'")
+    assert page.locator("#plot-compare").get_attribute("data-groups") == "1"
+    # series: t, run 0, run 1, mean, hi, lo; the mean the page draws is the mean of the two runs.
+    data = page.evaluate("cmp.plot.data.map((s) => Array.from(s))")
+    assert len(data) == 6 and len(data[0]) > 10
+    for a, b, mean in zip(data[1], data[2], data[3], strict=True):
+        assert mean == pytest.approx((a + b) / 2, abs=1e-3 * max(1.0, abs(a) + abs(b)))
+    assert any(abs(a - b) > 1e-6 for a, b in zip(data[1], data[2], strict=True))  # two different runs
+    OUT.mkdir(exist_ok=True)
+    page.locator("#compare").screenshot(path=str(OUT / "compare.png"))
+    assert problems == [], problems
+    page.close()
