@@ -241,6 +241,9 @@ def test_the_compare_view_shows_two_finished_runs_and_their_mean(browser, serve,
     page.click("#exp-compare")
     page.wait_for_function("() => document.getElementById('plot-compare').dataset.runs === '2'")
     assert page.locator("#plot-compare").get_attribute("data-groups") == "1"
+    # The heading error (the weights are still 0 in 6 s: the actor's warm-up).
+    page.click("#cmp-columns button[data-col='s1_deg']")
+    page.wait_for_function("() => document.getElementById('plot-compare').dataset.column === 's1_deg'")
     # series: t, run 0, run 1, mean, hi, lo; the mean the page draws is the mean of the two runs.
     data = page.evaluate("cmp.plot.data.map((s) => Array.from(s))")
     assert len(data) == 6 and len(data[0]) > 10

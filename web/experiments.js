@@ -228,6 +228,7 @@ async function renderCompare() {
   }, data, box);
   box.dataset.runs = String(d.runs.length);
   box.dataset.groups = String(d.groups.length);
+  box.dataset.column = col;
   say(msg, `${d.runs.length} run(s), ${d.groups.length} grid cell(s) with their mean and 95 % band; ` +
     `${d.points} points per curve.`);
 }
