@@ -27,6 +27,7 @@ from learning.config import ConfigError
 from learning.study import (
     EXPERIMENT_FILE,
     RUNS_SUBDIR,
+    StudyFolder,
     find_study,
     parse_study,
     run_state,
@@ -207,7 +208,7 @@ def start_experiment(
     doc = tomllib.loads(study.text)
     if seeds is not None:
         doc.setdefault("grid", {})["seed"] = list(range(seeds))
-    parse_study(doc, study.text)  # still valid with the seeds
+    to_run = parse_study(doc)  # still valid with the seeds
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     experiment_id = f"{name}-{stamp}"[:64]
     folder = experiments_dir(runs_dir) / experiment_id
@@ -218,14 +219,17 @@ def start_experiment(
     folder.mkdir(parents=True)
     experiment_id = folder.name
     file = folder / "experiment.toml"
-    file.write_text(to_toml(doc))
+    text = to_toml(doc)
+    file.write_text(text)
+    # Listed at once (every run pending) until the runner's first write.
+    StudyFolder(folder, parse_study(doc, text)).write({}, {}, "local")
     cmd = [sys.executable, "-m", "server.cli", "experiment", "run", str(file), "--out", str(folder)]
     cmd += ["--jobs", str(jobs), "--quiet"]
     procs.start(experiment_id, cmd, folder / "driver.log")
     return {
         "experiment_id": experiment_id,
         "name": name,
-        "n_runs": len(parse_study(doc).runs()),
+        "n_runs": len(to_run.runs()),
         "jobs": jobs,
     }
 
