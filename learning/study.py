@@ -426,7 +426,7 @@ def local_engine(jobs: int) -> Callable[[Callable, list], Iterator[dict[str, Any
             return
         import multiprocessing as mp
 
-        with mp.get_context("spawn").Pool(jobs, maxtasksperchild=1) as pool:
+        with mp.get_context("spawn").Pool(jobs) as pool:
             yield from pool.imap_unordered(fn, tasks)
 
     return run
@@ -648,6 +648,24 @@ def _band(curves: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return mean, mean - half, mean + half
 
 
+def _every_seed(ax: Any, t: np.ndarray, curves: list[np.ndarray], colour: str, label: str) -> None:
+    """A thin line per seed, the mean (thick) and its 95 % band."""
+    for c in curves:
+        ax.plot(t, c, color=colour, lw=0.5, alpha=0.35)
+    mean, lo, hi = _band(curves)
+    ax.fill_between(t, lo, hi, color=colour, alpha=0.25, lw=0)
+    ax.plot(t, mean, color=colour, lw=1.8, label=label)
+
+
+def _save(fig: Any, out_dir: Path, name: str) -> str:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return f"{FIGURES_SUBDIR}/{name}"
+
+
 def write_figures(folder: str | Path, points: int = 600) -> list[str]:
     """Per grid cell, into ``folder/figures/``: ``<cell>-weights.png`` (the paper's Fig. 5 for every
     seed: a thin line per seed, the mean and its 95 % band), ``<cell>-heading.png`` (|heading error|
@@ -684,39 +702,22 @@ def write_figures(folder: str | Path, points: int = 600) -> list[str]:
         for ax, col, colour in zip(
             axes, ("w1", "w2", "w3"), ("tab:red", "tab:blue", "tab:green"), strict=True
         ):
-            curves = [m[col][idx] for _, m in data]
-            for c in curves:
-                ax.plot(t, c, color=colour, lw=0.5, alpha=0.35)
-            mean, lo, hi = _band(curves)
-            ax.fill_between(t, lo, hi, color=colour, alpha=0.25, lw=0)
-            ax.plot(t, mean, color=colour, lw=1.8, label=f"{col}: mean, 95 % band")
+            _every_seed(ax, t, [m[col][idx] for _, m in data], colour, f"{col}: mean, 95 % band")
             ax.axhline(0.0, color="0.7", lw=0.8)
             ax.set_ylabel(col)
             ax.legend(loc="best", fontsize=8)
         axes[0].set_title(f"Actor weights, every seed (cf. paper Fig. 5)\n{label}", fontsize=9)
         axes[-1].set_xlabel("time (s)")
-        fig.tight_layout()
-        name = f"{slug}-weights.png"
-        fig.savefig(out_dir / name, dpi=110)
-        plt.close(fig)
-        written.append(f"{FIGURES_SUBDIR}/{name}")
+        written.append(_save(fig, out_dir, f"{slug}-weights.png"))
 
         fig, ax = plt.subplots(figsize=(8, 3.5))
         curves = [np.abs(np.degrees(m["s1_rad"][idx])) for _, m in data]
-        for c in curves:
-            ax.plot(t, c, color="tab:purple", lw=0.5, alpha=0.35)
-        mean, lo, hi = _band(curves)
-        ax.fill_between(t, lo, hi, color="tab:purple", alpha=0.25, lw=0)
-        ax.plot(t, mean, color="tab:purple", lw=1.8, label="|heading error|: mean, 95 % band")
+        _every_seed(ax, t, curves, "tab:purple", "|heading error|: mean, 95 % band")
         ax.set_ylabel("|heading error| (deg)")
         ax.set_xlabel("time (s)")
         ax.set_title(label, fontsize=9)
         ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
-        name = f"{slug}-heading.png"
-        fig.savefig(out_dir / name, dpi=110)
-        plt.close(fig)
-        written.append(f"{FIGURES_SUBDIR}/{name}")
+        written.append(_save(fig, out_dir, f"{slug}-heading.png"))
 
         fig, ax = plt.subplots(figsize=(6, 6))
         for r, m in data:
@@ -728,9 +729,5 @@ def write_figures(folder: str | Path, points: int = 600) -> list[str]:
         ax.set_title(f"Head trajectories (cf. paper Fig. 6)\n{label}", fontsize=9)
         if len(data) <= 12:
             ax.legend(loc="best", fontsize=7)
-        fig.tight_layout()
-        name = f"{slug}-trajectories.png"
-        fig.savefig(out_dir / name, dpi=110)
-        plt.close(fig)
-        written.append(f"{FIGURES_SUBDIR}/{name}")
+        written.append(_save(fig, out_dir, f"{slug}-trajectories.png"))
     return written

@@ -273,6 +273,16 @@ def run_serve_bench(
     return result
 
 
+def put(base: str, path: str, body: Any) -> Any:
+    """PUT ``body`` as JSON; the answer's JSON."""
+    import urllib.request
+
+    headers = {"Content-Type": "application/json"}
+    req = urllib.request.Request(base + path, data=json.dumps(body).encode(), method="PUT", headers=headers)
+    with urllib.request.urlopen(req, timeout=10) as r:
+        return json.loads(r.read())
+
+
 def _own_pose_frames(frames: list[tuple[float, bytes]]) -> int:
     """How many of ``frames`` carry a link pose of the receiving browser's own (timeline) scene."""
     return sum(
@@ -299,6 +309,19 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
             post(base, "/api/runs", {"duration_s": 3000})
             time.sleep(2.0)
             result["served_rtf_alone"] = served_rtf(base, window_s)
+            # A protocol-level viewer scrubbing (receives its timeline view, renders nothing): the
+            # server's own cost of a scrubbing browser, apart from the browser's rendering.
+            port = get_json(base, "/api/info")["viser_port"]
+            key = os.urandom(16).hex()
+            with ReceiveOnlyViewer(port, path=f"/view/{key}", camera=True) as probe:
+                time.sleep(1.0)
+                put(base, f"/api/views/{key}", {"run_id": finished, "t_s": 0.1, "playing": True, "rate": 10})
+                time.sleep(1.0)
+                n0 = probe.frames
+                t0 = time.perf_counter()
+                result["served_rtf_ws_scrubbing"] = served_rtf(base, window_s)
+                result["ws_scrub_frames_per_s"] = (probe.frames - n0) / (time.perf_counter() - t0)
+                put(base, f"/api/views/{key}", {"run_id": None})
             with sync_playwright() as pw:
                 browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
                 page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
@@ -311,18 +334,26 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
                 )
                 page.goto(base + "/")
                 page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
-                time.sleep(2.0)
-                result["served_rtf_browser_live"] = served_rtf(base, window_s)
+                page.wait_for_timeout(2000)
+                s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+                page.wait_for_timeout(window_s * 1000)
+                result["served_rtf_browser_live"] = (get_json(base, "/api/status")["sim_time_s"] - s0) / (
+                    time.perf_counter() - t0
+                )
                 page.evaluate(f"watchRun({json.dumps(finished)})")
                 page.wait_for_function("() => !tl.live && tl.t !== null && tl.tEnd > 0")
                 page.click("#tl-rate button[data-rate='10']")
                 page.click("#tl-play")
-                time.sleep(1.0)
+                page.wait_for_timeout(1000)
+                # Playwright delivers the frames only while one of its calls waits: wait in the page,
+                # not with time.sleep, and read the live run's sim time around the window.
                 start = len(frames)
-                t0 = time.perf_counter()
-                result["served_rtf_browser_scrubbing"] = served_rtf(base, window_s)
-                elapsed = time.perf_counter() - t0
-                window = frames[start:]
+                s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+                page.wait_for_timeout(window_s * 1000)
+                s1, t1 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+                elapsed = t1 - t0
+                result["served_rtf_browser_scrubbing"] = (s1 - s0) / elapsed
+                window = [f for f in frames[start:] if t0 <= f[0] <= t1]
                 result["scrub_frames_per_s"] = _own_pose_frames(window) / elapsed
                 result["scrubbed_to_s"] = page.evaluate("tl.t")
                 browser.close()
@@ -331,6 +362,7 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
             stop_server(proc, signal.SIGINT)
     alone = (result["served_rtf_alone"] + result["served_rtf_alone_after"]) / 2
     result["ratio_scrubbing_to_alone"] = result["served_rtf_browser_scrubbing"] / alone
+    result["ratio_ws_scrubbing_to_alone"] = result["served_rtf_ws_scrubbing"] / alone
     result["ratio_browser_live_to_alone"] = result["served_rtf_browser_live"] / alone
     result["ratio_scrubbing_to_browser_live"] = (
         result["served_rtf_browser_scrubbing"] / result["served_rtf_browser_live"]
@@ -338,7 +370,7 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
     return result
 
 
-def run_experiment_bench(run_s: float = 30.0, window_s: float = 15.0) -> dict[str, Any]:
+def run_experiment_bench(run_s: float = 200.0, window_s: float = 15.0) -> dict[str, Any]:
     """See the module docstring: 8 runs of ``run_s`` sim seconds each (seeds 0-7)."""
     from learning.study import parse_study, run_study
 

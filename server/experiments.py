@@ -36,24 +36,11 @@ from learning.study import (
     to_toml,
 )
 from server import runs as run_folders
+from server.status import CURVE_COLUMNS
 
 EXPERIMENTS_SUBDIR = "experiments"
-MAX_SEEDS = 1000
-MAX_JOBS = 64
-COMPARE_COLUMNS = (
-    "w1",
-    "w2",
-    "w3",
-    "friction",
-    "reward",
-    "td_error",
-    "value",
-    "heading_deg",
-    "target_deg",
-    "s1_deg",
-    "s3",
-    "s4",
-)
+COMPARE_COLUMNS = tuple(c for c in CURVE_COLUMNS if c != "t_s")
+"""The columns /api/compare can draw: the dashboard's curve columns (server.status.CURVE_COLUMNS)."""
 MAX_COMPARE_RUNS = 50
 
 

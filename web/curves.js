@@ -34,13 +34,19 @@ function cursorPlugin() {
   };
 }
 
+// The plots of the tab on show (hidden ones are redrawn when their tab is shown: showTab).
+function visiblePlots() {
+  return Object.entries(state.plots).filter(([, plot]) => !plot.root.closest(".tab-panel").hidden);
+}
+
 function setCursor(t) {
   if (state.cursorT === t) return;
   state.cursorT = t;
   for (const [name, plot] of Object.entries(state.plots)) {
-    if (name === "mn") continue;
-    plot.root.dataset.cursorT = t == null ? "" : String(t);
-    plot.redraw(false);
+    if (name !== "mn") plot.root.dataset.cursorT = t == null ? "" : String(t);
+  }
+  for (const [name, plot] of visiblePlots()) {
+    if (name !== "mn") plot.redraw(false);
   }
 }
 
@@ -100,6 +106,7 @@ function showTab(name) {
   }
   for (const p of document.querySelectorAll(".tab-panel")) p.hidden = p.dataset.panel !== name;
   resizePlots();
+  for (const [, plot] of visiblePlots()) plot.redraw(false); // the cursor may have moved meanwhile
 }
 
 function resizePlots() {
@@ -131,7 +138,7 @@ function showMotoneurons(left, right) {
 
 // A scrubbed run's motoneuron output at the time on show.
 function showPoseCurves(pose) {
-  showMotoneurons(pose.motoneurons_left, pose.motoneurons_right);
+  if (state.tab === "cpg") showMotoneurons(pose.motoneurons_left, pose.motoneurons_right);
 }
 
 // The curves of a run that is not the live one (from its metrics.csv, downsampled on the server).

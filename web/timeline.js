@@ -5,7 +5,7 @@
 // Loaded after curves.js and before app.js; app.js calls setupTimeline() and timelineStatus().
 "use strict";
 
-const VIEW_POLL_MS = 200;
+const VIEW_POLL_MS = 250;
 const TIMELINE_REFRESH_MS = 2000;
 
 function newViewKey() {
