@@ -417,9 +417,10 @@ if __name__ == "__main__":
     parser.add_argument("--load", action="store_true", help="only the load measurement (about 80 s)")
     parser.add_argument("--scrub", action="store_true", help="only time travel's cost (about 70 s)")
     parser.add_argument("--experiments", action="store_true", help="only what experiments cost (a few min)")
+    parser.add_argument("--run-s", type=float, default=200.0, help="--experiments: sim seconds per run")
     args = parser.parse_args()
     if args.experiments:
-        print(json.dumps(run_experiment_bench(), indent=2))
+        print(json.dumps(run_experiment_bench(run_s=args.run_s), indent=2))
     elif args.scrub:
         print(json.dumps(run_scrub_bench(), indent=2))
     else:
