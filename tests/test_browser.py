@@ -169,7 +169,7 @@ def test_a_finished_run_opens_in_the_timeline_and_scrubs_in_this_browser_only(br
     that run with a cursor at that time; a second browser stays on the live run."""
     import csv
 
-    from server.served import get_json
+    from server.served import get_json, wait_until
 
     runs_dir = tmp_path / "timeline-runs"
     proc, base = serve(runs_dir, "--duration-s", "30", "--friction-schedule", "0:1.0,15:0.1")
@@ -202,10 +202,12 @@ def test_a_finished_run_opens_in_the_timeline_and_scrubs_in_this_browser_only(br
 
     # The server drew it into this browser's own view; the other browser's view stays live.
     key = page.evaluate("tl.key")
-    view = get_json(base, f"/api/views/{key}")
-    assert view["connected"] and not view["live"] and view["run_id"] == finished and view["t_s"] == 21.7
-    other_view = get_json(base, f"/api/views/{other.evaluate('tl.key')}")
-    assert other_view["connected"] and other_view["live"]
+    view = wait_until(lambda: get_json(base, f"/api/views/{key}"), lambda v: v["connected"], 30.0)
+    assert not view["live"] and view["run_id"] == finished and view["t_s"] == 21.7
+    # (viser counts a browser connected from its first camera report, which a second tab may send late)
+    other_key = other.evaluate("tl.key")
+    other_view = wait_until(lambda: get_json(base, f"/api/views/{other_key}"), lambda v: v["connected"], 30.0)
+    assert other_view["live"]
     assert text(other, "#tl-time").startswith("live")
 
     # Play at x10 moves the time on; Live goes back.
