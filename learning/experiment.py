@@ -325,7 +325,7 @@ class Trainer:
             pose = folder.pose
             if pose is not None:
                 mn = s.motoneurons() if pose.wants_motoneurons(self.step_index) else None
-                folder.add_pose(self.step_index, rec.t_s, s.data.qpos, mn)
+                folder.add_pose(rec.t_s, s.data.qpos, mn)
             folder.maybe_flush()  # the step's row and pose record in the same flush
         if self.step_index >= self.n_steps_total:
             self.state = RunState.FINISHED
@@ -382,9 +382,11 @@ def run_experiment(
     runs_dir: str | Path | None = None,
     plots: bool = True,
     progress: bool = False,
+    run_id: str | None = None,
 ) -> tuple[Trainer, dict[str, Any]]:
-    """Run ``cfg`` to the end, headless. Returns the trainer and its summary."""
-    trainer = Trainer(cfg, runs_dir=runs_dir, plots=plots)
+    """Run ``cfg`` to the end, headless (as ``run_id``, or a new id). Returns the trainer and its
+    summary."""
+    trainer = Trainer(cfg, runs_dir=runs_dir, run_id=run_id, plots=plots)
     bar = None
     if progress:
         from tqdm import tqdm

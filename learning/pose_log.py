@@ -103,9 +103,9 @@ class PoseLogWriter:
         self._pose_rec = np.zeros((), dtype=self._pose_dtype)
         self._mn_rec = np.zeros((), dtype=self._mn_dtype)
 
-    def add(self, step_index: int, t_s: float, qpos: np.ndarray, motoneurons: np.ndarray | None) -> None:
-        """The state after control step ``step_index`` (1-based); ``motoneurons`` (n_segments, 2) is
-        read only on the steps that log it (pass None otherwise; :meth:`wants_motoneurons`)."""
+    def add(self, t_s: float, qpos: np.ndarray, motoneurons: np.ndarray | None) -> None:
+        """The state at the end of a control step (sim time ``t_s``); ``motoneurons`` (n_segments, 2)
+        only on the steps that log them (None otherwise; :meth:`wants_motoneurons`)."""
         rec = self._pose_rec
         rec["t_s"] = t_s
         rec["qpos"] = qpos

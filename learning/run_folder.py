@@ -112,11 +112,11 @@ class RunFolder:
         if flush:
             self.maybe_flush()
 
-    def add_pose(self, step_index: int, t_s: float, qpos: np.ndarray, motoneurons: np.ndarray | None) -> None:
+    def add_pose(self, t_s: float, qpos: np.ndarray, motoneurons: np.ndarray | None) -> None:
         """Collect one pose record (see :meth:`learning.pose_log.PoseLogWriter.add`); written by the
         next flush."""
         if self.pose is not None:
-            self.pose.add(step_index, t_s, qpos, motoneurons)
+            self.pose.add(t_s, qpos, motoneurons)
 
     def flush(self) -> None:
         """Write the metrics rows and pose records collected since the last flush (whole lines and
@@ -144,6 +144,14 @@ class RunFolder:
 
 
 # ------------------------------------------------------------------ reading
+def even_indices(n: int, points: int) -> np.ndarray:
+    """At most ``points`` indices into ``n`` rows, evenly spaced, the first and the last always in
+    (the downsampling of every curve and path this project draws)."""
+    if n <= 0:
+        return np.zeros(0, dtype=int)
+    return np.unique(np.append(np.linspace(0, n - 1, min(points, n)).astype(int), n - 1))
+
+
 def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
     """metrics.csv as a dict of column arrays. A last line without its newline (a run killed while
     writing, which this project's writer avoids but other tools may not) is ignored."""

@@ -343,19 +343,12 @@ def _write_json(path: Path, doc: dict[str, Any]) -> None:
 def _run_one(task: tuple[dict[str, Any], str, str]) -> dict[str, Any]:
     """Run one experiment run into ``runs_dir/run_id`` (in a worker process). Never raises: a run
     that fails is reported failed."""
-    from learning.experiment import Trainer
-    from sim.coupled import NumericalFault
+    from learning.experiment import run_experiment
 
     config_doc, runs_dir, run_id = task
     try:
         cfg = from_dict(ExperimentConfig, config_doc)
-        trainer = Trainer(cfg, runs_dir=runs_dir, run_id=run_id, plots=True)
-        try:
-            while not trainer.finished:
-                trainer.step()
-        except NumericalFault:
-            pass  # the trainer marked the run failed
-        summary = trainer.close()
+        _, summary = run_experiment(cfg, runs_dir=runs_dir, run_id=run_id)
         return {"run_id": run_id, "state": str(summary["state"]), "error": summary.get("failure")}
     except Exception as exc:  # noqa: BLE001 - a bad run must not stop the others
         return {"run_id": run_id, "state": "failed", "error": f"{type(exc).__name__}: {exc}"}
@@ -396,7 +389,7 @@ class StudyFolder:
             )
         counts = {
             s: sum(1 for r in runs if r["state"] == s)
-            for s in ("pending", "running", "finished", "failed", "interrupted")
+            for s in ("pending", "finished", "failed", "interrupted")
         }
         _write_json(
             doc_path,
@@ -676,7 +669,7 @@ def write_figures(folder: str | Path, points: int = 600) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from learning.run_folder import read_metrics
+    from learning.run_folder import even_indices, read_metrics
 
     folder = Path(folder)
     doc = json.loads((folder / EXPERIMENT_FILE).read_text())
@@ -693,7 +686,7 @@ def write_figures(folder: str | Path, points: int = 600) -> list[str]:
         n = min(len(m["t_s"]) for _, m in data)
         if n < 2:
             continue
-        idx = np.unique(np.linspace(0, n - 1, min(points, n)).astype(int))
+        idx = even_indices(n, points)
         t = data[0][1]["t_s"][idx]
         slug = re.sub(r"[^0-9A-Za-z_.-]+", "_", cell.replace("+", "p")).strip("_") or "all"
         label = f"{study.name}: {cell} ({len(data)} seeds)"

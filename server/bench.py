@@ -43,7 +43,7 @@ from typing import Any
 
 from learning.bench import time_training
 from learning.config import ExperimentConfig
-from server.served import get_json, post, served_rtf, start_server, stop_server, wait_status
+from server.served import get_json, post, put, served_rtf, start_server, stop_server, wait_status
 from server.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
 
 CHROMIUM = "/usr/bin/chromium"
@@ -271,16 +271,6 @@ def run_serve_bench(
     worst = max(v["api_call_to_physics_ms_max"] for v in result["friction_latency"].values())
     result["friction_latency_worst_ms"] = worst
     return result
-
-
-def put(base: str, path: str, body: Any) -> Any:
-    """PUT ``body`` as JSON; the answer's JSON."""
-    import urllib.request
-
-    headers = {"Content-Type": "application/json"}
-    req = urllib.request.Request(base + path, data=json.dumps(body).encode(), method="PUT", headers=headers)
-    with urllib.request.urlopen(req, timeout=10) as r:
-        return json.loads(r.read())
 
 
 def _own_pose_frames(frames: list[tuple[float, bytes]]) -> int:

@@ -10,13 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 
-def even_indices(n: int, points: int) -> np.ndarray:
-    """At most ``points`` indices into ``n`` rows, evenly spaced, the first and the last always in."""
-    if n <= 0:
-        return np.zeros(0, dtype=int)
-    return np.unique(np.append(np.linspace(0, n - 1, min(points, n)).astype(int), n - 1))
-
-
 class DownsampledHistory:
     """Rows of ``n_columns`` floats covering the whole run in at most ``max_points`` rows.
 

@@ -18,9 +18,8 @@ from typing import Any
 import numpy as np
 
 from learning.pose_log import whole_records
-from learning.run_folder import read_metrics
+from learning.run_folder import even_indices, read_metrics
 from learning.states import RunState
-from server.history import even_indices
 from server.status import Status
 
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")

@@ -47,6 +47,18 @@ def post(base: str, path: str, body: Any = None, timeout_s: float = 10.0) -> Any
         return json.load(r)
 
 
+def put(base: str, path: str, body: Any, timeout_s: float = 10.0) -> Any:
+    """PUT ``body`` as JSON; the answer's JSON. Raises urllib's HTTPError for 4xx/5xx."""
+    req = urllib.request.Request(
+        base + path,
+        data=json.dumps(body).encode(),
+        method="PUT",
+        headers={"Content-Type": "application/json"},
+    )
+    with urllib.request.urlopen(req, timeout=timeout_s) as r:
+        return json.load(r)
+
+
 def status(base: str) -> dict[str, Any]:
     """``GET /api/status``."""
     return get_json(base, "/api/status")

@@ -27,8 +27,7 @@ import numpy as np
 from learning.config import ConfigError, ExperimentConfig, from_dict
 from learning.experiment import BodyPose
 from learning.pose_log import PoseLog, PoseLogError
-from learning.run_folder import read_events
-from server.history import even_indices
+from learning.run_folder import even_indices, read_events
 from sim.model import PoseModel
 
 VIEW_KEY_RE = re.compile(r"^[0-9a-f]{16,64}$")

@@ -199,7 +199,7 @@ def small_log(tmp_path):
     writer = PoseLogWriter(tmp_path, nq=3, n_segments=2, dt_s=0.25, mn_every=2)
     for k, t in enumerate(TIMES):
         mn = np.full((2, 2), k / 3.0) if writer.wants_motoneurons(k + 1) else None
-        writer.add(k + 1, t, np.array([k, 10.0 * k * k, -k], dtype=float), mn)
+        writer.add(t, np.array([k, 10.0 * k * k, -k], dtype=float), mn)
     writer.close()
     return PoseLog(tmp_path)
 

@@ -438,7 +438,7 @@ def test_concurrent_reads_of_a_growing_log_keep_each_record_once(tmp_path):
     (tmp_path / "events.jsonl").write_text("")
     writer = PoseLogWriter(tmp_path, nq=33, n_segments=cfg.system.cpg.n_segments, dt_s=DT_S, mn_every=2)
     for k in range(1, 11):
-        writer.add(k, DT_S * k, np.zeros(33), None)
+        writer.add(DT_S * k, np.zeros(33), None)
     writer.close()
     poses = RunPoses(tmp_path)
 
