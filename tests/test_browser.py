@@ -216,6 +216,10 @@ def test_a_finished_run_opens_in_the_timeline_and_scrubs_in_this_browser_only(br
     page.wait_for_function("() => tl.t > 24")
     page.click("#tl-live")
     page.wait_for_function("() => document.getElementById('tl-time').textContent.startsWith('live')")
+    # (the page shows Live at once; its PUT may wait for one in flight, so the server is asked until then)
+    wait_until(lambda: get_json(base, f"/api/views/{key}"), lambda v: v["live"], 10.0)
+    page.wait_for_timeout(1000)  # an answer to an older wish (a play poll) must not undo Live
+    assert text(page, "#tl-time").startswith("live")
     assert get_json(base, f"/api/views/{key}")["live"]
     OUT.mkdir(exist_ok=True)
     page.screenshot(path=str(OUT / "timeline.png"))

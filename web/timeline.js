@@ -25,6 +25,7 @@ const tl = {
   runIsLive: false,  // the run on show is the one training now
   changes: [],
   sending: false, queued: null, // one PUT in flight at a time; the latest wish waits
+  wish: 0,           // counts the user's wishes; an answer to an older one is not drawn
 };
 
 function viewPath() {
@@ -37,14 +38,19 @@ function fmtT(t) {
 
 // ------------------------------------------------------------------ talking to the server
 function putView(body) {
-  // Latest wins: while one request is in flight, only the newest wish is kept.
+  // Latest wins: while one request is in flight, only the newest wish is kept, and an answer is
+  // drawn only if no newer wish was made meanwhile (else a late answer would undo, say, Live).
+  tl.wish += 1;
   if (tl.sending) {
     tl.queued = body;
     return;
   }
   tl.sending = true;
+  const wish = tl.wish;
   api("PUT", "/api/views/" + tl.key, body)
-    .then(applyView)
+    .then((v) => {
+      if (wish === tl.wish) applyView(v);
+    })
     .catch((e) => showInfo(e.message, true))
     .finally(() => {
       tl.sending = false;
@@ -93,8 +99,10 @@ async function loadTimeline(runId) {
 
 async function pollView() {
   if (tl.live) return;
+  const wish = tl.wish;
   try {
-    applyView(await api("GET", "/api/views/" + tl.key));
+    const v = await api("GET", "/api/views/" + tl.key);
+    if (wish === tl.wish && !tl.sending) applyView(v); // not an answer from before the last wish
   } catch (_) {
     // the status poll reports a lost server
   }
