@@ -12,6 +12,9 @@ seed = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
 [cases."mu1.0 +45"]          # optional named cases: each a table of overrides, one more grid axis
 friction_schedule = "0:1.0"
 initial_heading_deg = 45
+[cases.control]              # a case that sets a grid key runs with that value only (here: once
+seed = 0                     # per combination of the other grid keys, not once per seed)
+learner.learning = false
 [success]                    # optional: which phase metric, which threshold (summary.json's phases)
 metric = "heading_error_deg_last200"
 max = 10.0
@@ -47,7 +50,6 @@ from typing import Any
 import numpy as np
 
 from learning.config import ConfigError, ExperimentConfig, from_dict, merge, nest, to_dict
-from learning.sweep import wilson_interval
 
 STUDY_KEYS = ("name", "description", "base", "grid", "cases", "success")
 SUCCESS_KEYS = ("metric", "max", "phases", "forward", "max_error_deg")
@@ -115,17 +117,20 @@ class Study:
 
     def runs(self) -> list[StudyRun]:
         """Every run: the product of the cases (if any) and the grid lists, in file order, seeds
-        varying fastest when ``seed`` is the grid's last key."""
+        varying fastest when ``seed`` is the grid's last key. A case that sets a grid key itself
+        (``seed = 0`` in a control case) takes that value instead of the grid's list: it runs once
+        per combination of the other grid keys."""
         case_items = list(self.cases.items()) or [("", {})]
-        keys = list(self.grid)
         out = []
         for case_name, case in case_items:
+            pinned = {k: v for k, v in flatten(case).items() if k in self.grid}
+            keys = [k for k in self.grid if k not in pinned]
             for values in itertools.product(*(self.grid[k] for k in keys)):
                 params = dict(zip(keys, values, strict=True))
-                flat = {**params}
-                overrides = merge(case, nest(flat))
+                overrides = merge(case, nest(params))
                 index = len(out)
-                tagged = {"case": case_name, **params} if case_name else params
+                shown = {k: params[k] if k in params else pinned[k] for k in self.grid}
+                tagged = {"case": case_name, **shown} if case_name else shown
                 out.append(StudyRun(index, run_id_of(index, tagged), tagged, overrides))
         return out
 
@@ -143,6 +148,17 @@ class Study:
         """The run's grid cell: its params except the seed (the runs of a cell differ by seed only)."""
         parts = [f"{k}={_short(v)}" for k, v in run.params.items() if k != "seed"]
         return " ".join(parts) or "all"
+
+
+def flatten(doc: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{"learner": {"sigma": 0.1}} -> {"learner.sigma": 0.1} (the inverse of ``nest``)."""
+    out: dict[str, Any] = {}
+    for key, value in doc.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def _short(value: Any) -> str:
@@ -311,6 +327,17 @@ def find_study(name_or_path: str) -> Study:
             f"no shipped experiment {name_or_path!r}; choose from {', '.join(files)} or give a file"
         )
     return load_study(files[name_or_path])
+
+
+def shipped_twin(study: Study) -> Study | None:
+    """The shipped experiment that runs exactly ``study``'s runs (same run ids, same configs), if
+    one does: ``snakecpg sweep --seeds 5`` is ``sweep-45``, and its folder is the same one."""
+    digest = study.digest()
+    for path in shipped().values():
+        other = load_study(path)
+        if other.digest() == digest:
+            return other
+    return None
 
 
 # ---------------------------------------------------------------------- running
@@ -509,6 +536,22 @@ def _counts(states: dict[str, str]) -> dict[str, int]:
 
 
 # ---------------------------------------------------------------------- statistics
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate k / n."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def rate_text(k: int, n: int) -> str:
+    """``"11/12 (95% CI 0.65-0.99)"``."""
+    lo, hi = wilson_interval(k, n)
+    return f"{k}/{n} (95% CI {lo:.2f}-{hi:.2f})"
+
+
 def bootstrap_interval(
     values: list[float], seed: int = 0, samples: int = BOOTSTRAP_SAMPLES
 ) -> tuple[float, float]:

@@ -1,7 +1,13 @@
-"""Experiments as commands: the paper reproduction over seeds and the robust-steering sweep.
+"""The experiment commands ``snakecpg reproduce`` and ``snakecpg sweep``: thin aliases of experiment
+files (:mod:`learning.study`).
 
-Both run independent training runs in worker processes (``jobs``) and print tables. They take
-minutes; the test suite checks the same behaviour on short runs.
+Each builds the experiment its flags describe (:func:`steering_study`, :func:`reproduction_study`),
+runs it with :func:`learning.study.run_study` (local pool or Ray, resumable, into an experiment
+folder) and prints its own table from the runs' summaries. With the default flags the experiment is
+a shipped file's exactly (``sweep --seeds 5`` is ``sweep-45``, ``sweep --frictions
+0.05,0.2,0.5,1.0,2.0 --offsets 45,-45,90,-90 --seeds 3`` is ``steering-grid``, ``reproduce --seeds 10
+--no-frozen-run`` is ``paper-10-seeds``), so it shares that file's name and folder. They take minutes;
+the test suite checks the same behaviour on short runs.
 """
 
 from __future__ import annotations
@@ -9,13 +15,25 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from learning.config import ExperimentConfig, check_friction
-from learning.experiment import run_experiment
+from learning.config import ConfigError, ExperimentConfig, check_friction, merge
 from learning.pool import map_jobs
+from learning.study import (
+    RUNS_SUBDIR,
+    Study,
+    parse_study,
+    rate_text,
+    run_study,
+    shipped_twin,
+    to_toml,
+    wilson_interval,
+)
+
+__all__ = ["rate_text", "wilson_interval"]  # here since the first version; learning.study has them
 
 HEADING_TOLERANCE_DEG = 10.0
 """Success: mean |heading error| over the last 200 s at most this."""
@@ -23,21 +41,8 @@ MAX_ERROR_DEG = 30.0
 """Strict success also needs the largest |heading error| of the last 200 s at most this (no late loss
 of the heading, no growing oscillation) and forward motion."""
 
-
-def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """The 95 % Wilson score interval of a success rate k / n."""
-    if n == 0:
-        return 0.0, 1.0
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def rate_text(k: int, n: int) -> str:
-    """``"11/12 (95% CI 0.65-0.99)"``."""
-    lo, hi = wilson_interval(k, n)
-    return f"{k}/{n} (95% CI {lo:.2f}-{hi:.2f})"
+Tags = dict[str, dict[str, Any]]
+"""Per run id: what the command's table shows of the run (condition, seed, offset; or seed, learning)."""
 
 
 @dataclass(frozen=True)
@@ -112,54 +117,159 @@ def steering_config(
     )
 
 
-def _run_one(args: tuple[ExperimentConfig, str | None, dict[str, Any]]) -> dict[str, Any]:
-    cfg, runs_dir, tags = args
-    _, summary = run_experiment(cfg, runs_dir=runs_dir, plots=runs_dir is not None)
-    return {**tags, "summary": summary}
+def _named(doc: dict[str, Any], stem: str) -> Study:
+    """The study of ``doc``: a shipped experiment if one runs exactly these runs, else ``doc`` named
+    ``<stem>-<digest>`` (different flags, different folders)."""
+    study = parse_study(doc)
+    twin = shipped_twin(study)
+    if twin is not None:
+        return twin
+    named = {**doc, "name": f"{stem}-{study.digest()[:8]}"}
+    return parse_study(named, to_toml(named))
 
 
-def steering_sweep(
-    base: ExperimentConfig,
+def _unique(values: list[Any], what: str) -> None:
+    seen = [v for i, v in enumerate(values) if v in values[:i]]
+    if seen:
+        raise ConfigError(f"{what}: {seen[0]} given twice")
+
+
+def steering_study(
+    base: dict[str, Any],
     conditions: list[str],
     seeds: list[int],
     offset_deg: float = 45.0,
     duration_s: float = 1000.0,
     switch_s: float = 500.0,
-    jobs: int = 2,
-    runs_dir: str | None = None,
     offsets_deg: list[float] | None = None,
-) -> list[dict[str, Any]]:
-    """Run every (condition, seed, offset) combination; return one result dict per run. The offsets
-    are ``offsets_deg`` (signed), or +-``offset_deg`` (both sides)."""
-    offsets = offsets_deg if offsets_deg is not None else [offset_deg, -offset_deg]
-    tasks = []
-    for name in conditions:
-        cond = parse_condition(name)
-        for seed in seeds:
-            for offset in offsets:
-                cfg = steering_config(base, cond, seed, offset, duration_s, switch_s)
-                tags = {
-                    "condition": name,
-                    "seed": seed,
-                    "offset_deg": offset,
-                    "side": 1 if offset >= 0 else -1,
-                }
-                tasks.append((cfg, runs_dir, tags))
-    results = map_jobs(_run_one, tasks, jobs)
+) -> tuple[Study, Tags]:
+    """The experiment of ``snakecpg sweep``: every (condition, seed, offset) run of
+    :func:`steering_config` on top of the config overrides ``base``; the offsets are ``offsets_deg``
+    (signed), or +-``offset_deg`` (both sides). Constant frictions only: a grid of friction, offset
+    and seed (as ``steering-grid``); with a switch: one case per (condition, offset), seeds as the grid
+    (as ``sweep-45``). Strict success over the last 200 s."""
+    offsets = [float(o) for o in (offsets_deg if offsets_deg is not None else [offset_deg, -offset_deg])]
+    _unique(conditions, "--conditions")
+    _unique(offsets, "--offsets")
+    _unique(seeds, "--seeds")
+    parsed = [parse_condition(name) for name in conditions]
+    doc: dict[str, Any] = {
+        "name": "sweep",
+        "description": (
+            f"snakecpg sweep: conditions {', '.join(conditions)}; start offsets (deg) "
+            f"{', '.join(f'{o:+g}' for o in offsets)}; seeds {', '.join(map(str, seeds))}; {duration_s:g} s "
+            f"judged (after the switch at {switch_s:g} s for a switch). Strict success over the last 200 s."
+        ),
+        "success": {
+            "metric": "heading_error_deg_last200",
+            "max": HEADING_TOLERANCE_DEG,
+            "phases": "last",
+            "forward": True,
+            "max_error_deg": MAX_ERROR_DEG,
+        },
+    }
+    if all(c.second_friction is None for c in parsed):
+        schedules = {f"0:{c.first_friction!r}": c.name for c in parsed}
+        fixed = {"duration_s": duration_s, "target_heading_deg": 0.0, "target_schedule": []}
+        grid: dict[str, list[Any]] = {"friction_schedule": list(schedules), "initial_heading_deg": offsets}
+        if len(offsets) == 1:  # one start heading is part of the base (as in aligned-hold)
+            fixed["initial_heading_deg"] = grid.pop("initial_heading_deg")[0]
+        doc["base"] = merge(base, fixed)
+        doc["grid"] = {**grid, "seed": seeds}
+        study = _named(doc, "sweep")
+        tags = {
+            r.run_id: _steering_tags(
+                schedules[r.params["friction_schedule"]],
+                r.params.get("initial_heading_deg", offsets[0]),
+                r.params["seed"],
+            )
+            for r in study.runs()
+        }
+        return study, tags
+    cases: dict[str, dict[str, Any]] = {}
+    by_case: dict[str, tuple[str, float]] = {}
+    for cond in parsed:
+        for offset in offsets:
+            cfg = steering_config(ExperimentConfig(), cond, 0, offset, duration_s, switch_s)
+            name = f"{cond.name} {offset:+g}"
+            by_case[name] = (cond.name, offset)
+            cases[name] = {
+                "duration_s": cfg.duration_s,
+                "friction_schedule": [list(p) for p in cfg.friction_schedule],
+                "initial_heading_deg": cfg.initial_heading_deg,
+                "target_schedule": [list(p) for p in cfg.target_schedule],
+            }
+    doc["base"] = merge(base, {"target_heading_deg": 0.0})
+    doc["grid"] = {"seed": seeds}
+    doc["cases"] = cases
+    study = _named(doc, "sweep")
+    tags = {r.run_id: _steering_tags(*by_case[r.params["case"]], r.params["seed"]) for r in study.runs()}
+    return study, tags
+
+
+def _steering_tags(condition: str, offset: float, seed: int) -> dict[str, Any]:
+    return {"condition": condition, "seed": seed, "offset_deg": offset, "side": 1 if offset >= 0 else -1}
+
+
+def collect(folder: str | Path, study: Study, tags: Tags) -> list[dict[str, Any]]:
+    """One result per run of ``study`` in ``folder``: its tags, run id and summary.json (None if the
+    run left none, e.g. a worker that died)."""
+    out = []
+    for r in study.runs():
+        try:
+            summary = json.loads((Path(folder) / RUNS_SUBDIR / r.run_id / "summary.json").read_text())
+        except (OSError, ValueError):
+            summary = None
+        out.append({**tags[r.run_id], "run_id": r.run_id, "summary": summary})
+    return out
+
+
+def _phases(result: dict[str, Any]) -> list[dict[str, Any]]:
+    return (result.get("summary") or {}).get("phases") or []
+
+
+def steering_sweep(
+    base: dict[str, Any],
+    conditions: list[str],
+    seeds: list[int],
+    experiments_dir: str | Path,
+    offset_deg: float = 45.0,
+    duration_s: float = 1000.0,
+    switch_s: float = 500.0,
+    offsets_deg: list[float] | None = None,
+    engine: str = "local",
+    jobs: int = 2,
+    address: str | None = None,
+    progress: Callable[[dict[str, Any], dict[str, int]], None] | None = None,
+) -> tuple[Path, list[dict[str, Any]]]:
+    """Run :func:`steering_study` into ``experiments_dir/<name>`` (resumable) and return the folder
+    and one result per run, in the order condition, seed, offset, with the success of each."""
+    study, tags = steering_study(base, conditions, seeds, offset_deg, duration_s, switch_s, offsets_deg)
+    folder = Path(experiments_dir) / study.name
+    run_study(study, folder, engine=engine, jobs=jobs, address=address, progress=progress)
+    results = collect(folder, study, tags)
+    offsets = [float(o) for o in (offsets_deg if offsets_deg is not None else [offset_deg, -offset_deg])]
+    results.sort(
+        key=lambda r: (
+            conditions.index(r["condition"]),
+            seeds.index(r["seed"]),
+            offsets.index(r["offset_deg"]),
+        )
+    )
     for r in results:
-        last = r["summary"]["phases"][-1]
-        err = last["heading_error_deg_last200"]
+        last = (_phases(r) or [{}])[-1]
+        err = last.get("heading_error_deg_last200")
         worst = last.get("max_heading_error_deg_last200")
-        speed = last["forward_speed_mps_last200"]
+        speed = last.get("forward_speed_mps_last200")
         r["heading_error_deg_last200"] = err
         r["max_heading_error_deg_last200"] = worst
         r["forward_speed_mps_last200"] = speed
-        r["final_weights"] = last["final_weights"]
+        r["final_weights"] = last.get("final_weights", [math.nan] * 3)
         r["success"] = err is not None and err <= HEADING_TOLERANCE_DEG
         r["strict_success"] = bool(
             r["success"] and worst is not None and worst <= MAX_ERROR_DEG and speed is not None and speed > 0
         )
-    return results
+    return folder, results
 
 
 def format_steering(results: list[dict[str, Any]], offset_deg: float) -> str:
@@ -200,20 +310,50 @@ def format_steering(results: list[dict[str, Any]], offset_deg: float) -> str:
     return "\n".join(lines)
 
 
-def reproduction(
-    base: ExperimentConfig,
-    seeds: list[int],
-    jobs: int = 2,
-    runs_dir: str | None = None,
-    include_no_learning: bool = True,
-) -> list[dict[str, Any]]:
-    """The paper's experiment (``base``, default 3000 s, friction 1.0 then 0.1) for every seed, plus
-    one run with learning disabled (seed of the first)."""
-    tasks = [(replace(base, seed=s), runs_dir, {"seed": s, "learning": True}) for s in seeds]
+def reproduction_study(
+    base: dict[str, Any], seeds: list[int], include_no_learning: bool = True
+) -> tuple[Study, Tags]:
+    """The experiment of ``snakecpg reproduce``: the config overrides ``base`` (default the paper's
+    3000 s, friction 1.0 then 0.1) for every seed, plus a case with learning disabled run once (seed of
+    the first). Success: every phase's last 200 s within 10 deg, moving forward."""
+    _unique(seeds, "--seeds")
+    doc: dict[str, Any] = {
+        "name": "reproduce",
+        "description": (
+            f"snakecpg reproduce: seeds {', '.join(map(str, seeds))}"
+            + (f", and one run of seed {seeds[0]} with learning disabled" if include_no_learning else "")
+            + ". Success: mean |heading error| <= 10 deg over every phase's last 200 s, moving forward."
+        ),
+        "base": base,
+        "grid": {"seed": seeds},
+        "success": {"metric": "heading_error_deg_last200", "max": HEADING_TOLERANCE_DEG, "phases": "all"},
+    }
     if include_no_learning:
-        frozen = replace(base, seed=seeds[0], learner=replace(base.learner, learning=False))
-        tasks.append((frozen, runs_dir, {"seed": seeds[0], "learning": False}))
-    return map_jobs(_run_one, tasks, jobs)
+        doc["cases"] = {"learning": {}, "no learning": {"seed": seeds[0], "learner": {"learning": False}}}
+    study = _named(doc, "reproduce")
+    tags = {
+        r.run_id: {"seed": r.params["seed"], "learning": r.params.get("case") != "no learning"}
+        for r in study.runs()
+    }
+    return study, tags
+
+
+def reproduction(
+    base: dict[str, Any],
+    seeds: list[int],
+    experiments_dir: str | Path,
+    include_no_learning: bool = True,
+    engine: str = "local",
+    jobs: int = 2,
+    address: str | None = None,
+    progress: Callable[[dict[str, Any], dict[str, int]], None] | None = None,
+) -> tuple[Path, list[dict[str, Any]]]:
+    """Run :func:`reproduction_study` into ``experiments_dir/<name>`` (resumable); the folder and one
+    result per run (learning runs by seed, then the one without learning)."""
+    study, tags = reproduction_study(base, seeds, include_no_learning)
+    folder = Path(experiments_dir) / study.name
+    run_study(study, folder, engine=engine, jobs=jobs, address=address, progress=progress)
+    return folder, collect(folder, study, tags)
 
 
 def evaluate_policy(
@@ -258,17 +398,17 @@ def adaptation(
     """For every learning run of :func:`reproduction`: the policy at the end of its first phase
     (before the friction change) and the final one, each evaluated frozen at the last phase's friction
     (:func:`evaluate_policy`, same seed). Whether adapting paid shows as a higher mean reward."""
-    runs = [r for r in results if r["learning"] and len(r["summary"]["phases"]) >= 2]
+    runs = [r for r in results if r["learning"] and len(_phases(r)) >= 2]
     tasks = []
     for r in runs:
-        phases = r["summary"]["phases"]
+        phases = _phases(r)
         mu = friction if friction is not None else phases[-1]["friction"]
         for which in (phases[0], phases[-1]):
             tasks.append((base, which["final_weights"], mu, r["seed"], settle_s, seconds))
     evaluated = map_jobs(_evaluate_one, tasks, jobs)
     out = []
     for i, r in enumerate(runs):
-        phases = r["summary"]["phases"]
+        phases = _phases(r)
         before, after = evaluated[2 * i], evaluated[2 * i + 1]
         out.append(
             {
@@ -317,7 +457,7 @@ def format_reproduction(results: list[dict[str, Any]]) -> str:
     ok_runs = 0
     n_learning = 0
     for r in results:
-        phases = r["summary"]["phases"]
+        phases = _phases(r)
         run_ok = True
         for p in phases:
             err = p["heading_error_deg_last200"]

@@ -158,28 +158,31 @@ def cmd_experiment_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress_bar(study, folder, quiet: bool):
+    """A tqdm bar over the experiment's runs, started at those already done, and the progress
+    callback of :func:`learning.study.run_study` that moves it."""
+    from tqdm import tqdm
+
+    from learning.study import StudyFolder
+
+    bar = tqdm(total=len(study.runs()), unit="run", dynamic_ncols=True, disable=quiet)
+    bar.update(sum(1 for st in StudyFolder(folder, study).states().values() if st in ("finished", "failed")))
+
+    def progress(result: dict, counts: dict) -> None:
+        bar.set_postfix_str(", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+        bar.update(1)
+
+    return bar, progress
+
+
 def cmd_experiment_run(args: argparse.Namespace) -> int:
     from pathlib import Path
-
-    from tqdm import tqdm
 
     from learning.study import find_study, format_report, run_study, study_report
 
     study = find_study(args.experiment)
     folder = Path(args.out) if args.out else Path(args.experiments_dir) / study.name
-    runs = study.runs()
-    bar = tqdm(total=len(runs), unit="run", dynamic_ncols=True, disable=args.quiet)
-    seen = {"done": 0}
-
-    def progress(result: dict, counts: dict) -> None:
-        bar.set_postfix_str(", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
-        bar.update(1)
-        seen["done"] += 1
-
-    from learning.study import StudyFolder
-
-    already = sum(1 for st in StudyFolder(folder, study).states().values() if st in ("finished", "failed"))
-    bar.update(already)
+    bar, progress = _progress_bar(study, folder, args.quiet)
     try:
         run_study(study, folder, engine=args.engine, jobs=args.jobs, address=args.address, progress=progress)
     finally:
@@ -200,16 +203,41 @@ def cmd_experiment_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_reproduce(args: argparse.Namespace) -> int:
-    from learning.sweep import adaptation, format_adaptation, format_reproduction, reproduction, save_results
+def _alias_run(args: argparse.Namespace, study, run) -> tuple:
+    """Run an alias command's experiment (``run(progress)`` -> (folder, results)) with a progress bar;
+    the folder is printed first, so a killed command can be resumed or reported."""
+    from pathlib import Path
 
-    cfg = build_config(args)
-    results = reproduction(
-        cfg,
-        seeds=list(range(args.seeds)),
-        jobs=args.jobs,
-        runs_dir=args.runs_dir,
-        include_no_learning=not args.no_frozen_run,
+    folder = Path(args.experiments_dir) / study.name
+    print(f"experiment {study.name}: {len(study.runs())} runs in {folder}", flush=True)
+    bar, progress = _progress_bar(study, folder, args.quiet)
+    try:
+        return run(progress)
+    finally:
+        bar.close()
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from learning.sweep import (
+        adaptation,
+        format_adaptation,
+        format_reproduction,
+        reproduction,
+        reproduction_study,
+        save_results,
+    )
+
+    cfg = build_config(args)  # checks every flag before anything runs
+    base = config_overrides(args)
+    seeds = list(range(args.seeds))
+    include = not args.no_frozen_run
+    study, _ = reproduction_study(base, seeds, include)
+    _, results = _alias_run(
+        args,
+        study,
+        lambda progress: reproduction(
+            base, seeds, args.experiments_dir, include, args.engine, args.jobs, args.address, progress
+        ),
     )
     print(format_reproduction(results))
     if args.adaptation:
@@ -223,10 +251,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from learning.sweep import format_steering, parse_condition, save_results, steering_sweep
+    from learning.sweep import format_steering, parse_condition, save_results, steering_study, steering_sweep
 
-    cfg = build_config(args)
-    conditions = [c for c in args.conditions.split(",") if c.strip()]
+    build_config(args)  # checks every flag before anything runs
+    base = config_overrides(args)
+    conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
     if args.frictions is not None:
         conditions = [f"mu{mu:g}" for mu in args.frictions]
     for name in conditions:
@@ -234,16 +263,27 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             parse_condition(name)
         except ValueError as exc:
             raise ConfigError(f"--conditions: {exc}") from None
-    results = steering_sweep(
-        cfg,
-        conditions,
-        seeds=list(range(args.seeds)),
-        offset_deg=args.offset_deg,
-        duration_s=args.run_duration,
-        switch_s=args.switch_s,
-        jobs=args.jobs,
-        runs_dir=args.runs_dir,
-        offsets_deg=list(args.offsets) if args.offsets is not None else None,
+    seeds = list(range(args.seeds))
+    offsets = list(args.offsets) if args.offsets is not None else None
+    shape = (conditions, seeds, args.offset_deg, args.run_duration, args.switch_s, offsets)
+    study, _ = steering_study(base, *shape)
+    _, results = _alias_run(
+        args,
+        study,
+        lambda progress: steering_sweep(
+            base,
+            conditions,
+            seeds,
+            args.experiments_dir,
+            args.offset_deg,
+            args.run_duration,
+            args.switch_s,
+            offsets,
+            args.engine,
+            args.jobs,
+            args.address,
+            progress,
+        ),
     )
     print(format_steering(results, args.offset_deg))
     if args.out:
@@ -298,6 +338,25 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return serve(args, config_overrides(args))
 
 
+def add_engine_flags(p: argparse.ArgumentParser, runs_dir_alias: bool = True) -> None:
+    """How an experiment runs and where its folder goes: the flags of ``experiment run``,
+    ``reproduce`` and ``sweep``."""
+    p.add_argument("--engine", choices=("local", "ray"), default="local")
+    p.add_argument("--jobs", type=int, default=2, help="runs at once (local: processes; ray: CPUs started)")
+    p.add_argument("--address", default=None, help="ray: join this cluster (auto, or HOST:PORT)")
+    p.add_argument(
+        "--experiments-dir",
+        *(["--runs-dir"] if runs_dir_alias else []),
+        dest="experiments_dir",
+        default=f"{DEFAULT_RUNS_DIR}/experiments",
+        metavar="DIR",
+        help="where experiment folders go (default runs/experiments: the dashboard lists them)",
+    )
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress bar (and, for experiment run, no report)"
+    )
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="snakecpg",
@@ -328,8 +387,7 @@ def make_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="the paper's experiment over seeds + a no-learning run")
     p.add_argument("--seeds", type=int, default=5, help="number of seeds (0..N-1)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes")
-    p.add_argument("--runs-dir", default=None, metavar="DIR", help="also keep each run's folder")
+    add_engine_flags(p)
     p.add_argument("--out", metavar="FILE.json", help="write raw results")
     p.add_argument("--no-frozen-run", action="store_true", help="skip the run with learning disabled")
     p.add_argument(
@@ -368,9 +426,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--switch-s", type=_finite_float, default=500.0, help="time of the friction switch + re-target"
     )
-    p.add_argument("--jobs", type=int, default=2)
-    p.add_argument("--runs-dir", default=None, metavar="DIR")
-    p.add_argument("--out", metavar="FILE.json")
+    add_engine_flags(p)
+    p.add_argument("--out", metavar="FILE.json", help="write raw results")
     add_config_flags(p)
     p.set_defaults(func=cmd_sweep)
 
@@ -381,17 +438,8 @@ def make_parser() -> argparse.ArgumentParser:
     e.set_defaults(func=cmd_experiment_list)
     e = esub.add_parser("run", help="run an experiment (resumable: finished runs are kept)")
     e.add_argument("experiment", metavar="FILE.toml|NAME", help="an experiment file, or a shipped name")
-    e.add_argument("--engine", choices=("local", "ray"), default="local")
-    e.add_argument("--jobs", type=int, default=2, help="runs at once (local: processes; ray: CPUs started)")
-    e.add_argument("--address", default=None, help="ray: join this cluster (auto, or HOST:PORT)")
     e.add_argument("--out", default=None, metavar="DIR", help="the experiment folder (default DIR/NAME)")
-    e.add_argument(
-        "--experiments-dir",
-        default=f"{DEFAULT_RUNS_DIR}/experiments",
-        metavar="DIR",
-        help="where experiment folders go (default runs/experiments: the dashboard lists them)",
-    )
-    e.add_argument("--quiet", action="store_true", help="no progress bar and no report")
+    add_engine_flags(e, runs_dir_alias=False)
     e.set_defaults(func=cmd_experiment_run)
     e = esub.add_parser("report", help="statistics (and figures) of an experiment folder")
     e.add_argument("folder", metavar="DIR")

@@ -43,9 +43,10 @@ from learning.study import (
     run_study,
     shipped,
     study_report,
+    wilson_interval,
     write_figures,
 )
-from learning.sweep import parse_condition, steering_config, wilson_interval
+from learning.sweep import parse_condition, reproduction_study, steering_config, steering_study
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
@@ -391,6 +392,68 @@ def test_the_sweep_45_file_is_the_steering_sweep():
         seen.add((condition, seed, float(offset)))
     conditions = ["mu1.0", "mu0.1", "switch1.0to0.1", "switch0.1to1.0"]
     assert seen == set(itertools.product(conditions, range(5), (45.0, -45.0)))
+
+
+def test_a_case_that_sets_a_grid_key_runs_once_per_other_combination():
+    """A control case pinning ``seed`` (and learning off) runs once per sigma, not once per seed; its
+    params show the pinned seed; the other case crosses every grid list."""
+    study = parse_study(
+        tomllib.loads(
+            """
+name = "pinned"
+[grid]
+"learner.sigma" = [0.02, 0.03]
+seed = [0, 1, 2]
+[cases.learning]
+[cases.control]
+seed = 7
+learner.learning = false
+"""
+        )
+    )
+    runs = study.runs()
+    learning = [r for r in runs if r.params["case"] == "learning"]
+    control = [r for r in runs if r.params["case"] == "control"]
+    assert [(r.params["learner.sigma"], r.params["seed"]) for r in learning] == list(
+        itertools.product([0.02, 0.03], [0, 1, 2])
+    )
+    assert [r.params for r in control] == [
+        {"case": "control", "learner.sigma": 0.02, "seed": 7},
+        {"case": "control", "learner.sigma": 0.03, "seed": 7},
+    ]
+    for r in control:
+        cfg = study.config(r)
+        assert (cfg.seed, cfg.learner.learning, cfg.learner.sigma) == (7, False, r.params["learner.sigma"])
+    assert all(study.config(r).learner.learning for r in learning)
+    assert len({r.run_id for r in runs}) == len(runs) == 8
+
+
+def test_the_commands_are_aliases_of_the_shipped_files():
+    """snakecpg sweep and reproduce with the flags the README gives build exactly the shipped
+    experiments (same run ids, same configs: the same digest), so they share their name and folder;
+    other flags give their own experiment, named by its digest."""
+    paper = "mu1.0,mu0.1,switch1.0to0.1,switch0.1to1.0".split(",")
+    five = ["mu0.05", "mu0.2", "mu0.5", "mu1", "mu2"]
+    walk = "0:1.0,500:0.3,1000:2.0,1500:0.1,2000:0.6,2500:1.0"
+    cases = {
+        "sweep-45": steering_study({}, paper, list(range(5)))[0],
+        "steering-grid": steering_study({}, five, [0, 1, 2], offsets_deg=[45.0, -45.0, 90.0, -90.0])[0],
+        "aligned-hold": steering_study({}, five, [0, 1, 2], offsets_deg=[0.0])[0],
+        "paper-10-seeds": reproduction_study({}, list(range(10)), include_no_learning=False)[0],
+        "friction-walk": reproduction_study({"friction_schedule": walk}, list(range(5)), False)[0],
+    }
+    for name, study in cases.items():
+        assert study.name == name
+        assert study.digest() == find_study(name).digest()
+    own, tags = reproduction_study({}, list(range(5)))
+    assert re.fullmatch(r"reproduce-[0-9a-f]{8}", own.name) and own.name[10:] == own.digest()[:8]
+    assert len(own.runs()) == 6  # five learning seeds and one run without learning
+    assert [t["learning"] for t in tags.values()] == [True] * 5 + [False]
+    assert not own.config(own.runs()[-1]).learner.learning and own.config(own.runs()[-1]).seed == 0
+    other, _ = steering_study({"learner": {"sigma": 0.05}}, paper, list(range(5)))
+    assert other.name.startswith("sweep-") and other.name != "sweep-45"
+    with pytest.raises(ConfigError, match="given twice"):
+        steering_study({}, ["mu1.0", "mu1.0"], [0])
 
 
 # ---------------------------------------------------------------------- running locally

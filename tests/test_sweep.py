@@ -49,12 +49,13 @@ def test_a_frozen_policy_is_evaluated_without_learning():
 
 
 def test_sweep_grid_command(tmp_path):
+    """snakecpg sweep runs its experiment into an experiment folder (the runs, experiment.json) and
+    prints its table; run again, it keeps the finished runs; a bad condition is refused first."""
+    exp = tmp_path / "exp"
+    cmd = [sys.executable, "-m", "server.cli", "sweep", "--frictions", "0.2,1.0", "--offsets", "30,-30"]
+    cmd += ["--seeds", "1", "--run-duration", "4", "--jobs", "1", "--runs-dir", str(exp), "--quiet"]
     out = subprocess.run(
-        [sys.executable, "-m", "server.cli", "sweep", "--frictions", "0.2,1.0", "--offsets", "30,-30"]
-        + ["--seeds", "1", "--run-duration", "4", "--jobs", "1", "--out", str(tmp_path / "r.json")],
-        capture_output=True,
-        text=True,
-        timeout=300,
+        cmd + ["--out", str(tmp_path / "r.json")], capture_output=True, text=True, timeout=300
     )
     assert out.returncode == 0, out.stderr
     results = json.loads((tmp_path / "r.json").read_text())
@@ -69,13 +70,52 @@ def test_sweep_grid_command(tmp_path):
         assert r["max_heading_error_deg_last200"] >= r["heading_error_deg_last200"]
         assert r["strict_success"] in (True, False)
     assert "mu0.2            success" in out.stdout and "95% CI" in out.stdout
+    (folder,) = exp.iterdir()
+    doc = json.loads((folder / "experiment.json").read_text())
+    assert doc["name"] == folder.name and doc["counts"]["finished"] == 4
+    for r in results:
+        config = json.loads((folder / "runs" / r["run_id"] / "config.json").read_text())["config"]
+        assert config["initial_heading_deg"] == r["offset_deg"] and config["duration_s"] == 4.0
+    csv = folder / "runs" / results[0]["run_id"] / "metrics.csv"
+    written = csv.stat().st_mtime_ns
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert csv.stat().st_mtime_ns == written  # kept, not run again
+    assert again.stdout.splitlines()[-6:] == out.stdout.splitlines()[-6:]  # the same table
     bad = subprocess.run(
-        [sys.executable, "-m", "server.cli", "sweep", "--conditions", "mu0.5,bogus"],
+        [sys.executable, "-m", "server.cli", "sweep", "--conditions", "mu0.5,bogus", "--runs-dir", str(exp)],
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert bad.returncode == 2 and "bogus" in bad.stderr
+
+
+def test_reproduce_command_runs_the_seeds_and_one_run_without_learning(tmp_path):
+    """snakecpg reproduce: every seed learns, the extra run of the first seed does not (its weights
+    stay at their start), the table and the experiment report come from the same folder."""
+    exp = tmp_path / "exp"
+    cmd = [sys.executable, "-m", "server.cli", "reproduce", "--seeds", "2", "--duration-s", "6"]
+    cmd += ["--friction-schedule", "0:1.0,3:0.1", "--learner.actor-warmup-s", "1", "--jobs", "2"]
+    cmd += ["--runs-dir", str(exp), "--quiet", "--out", str(tmp_path / "r.json")]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    results = json.loads((tmp_path / "r.json").read_text())
+    assert [(r["seed"], r["learning"]) for r in results] == [(0, True), (1, True), (0, False)]
+    moved = [r["summary"]["phases"][-1]["final_weights"] for r in results]
+    assert all(any(w != 0.0 for w in ws) for ws in moved[:2]) and moved[2] == [0.0, 0.0, 0.0]
+    assert "learning runs meeting the criterion in every phase:" in out.stdout
+    assert "/2 (95% CI" in out.stdout  # the two learning runs are counted, not the frozen one
+    (folder,) = exp.iterdir()
+    report = subprocess.run(
+        [sys.executable, "-m", "server.cli", "experiment", "report", str(folder), "--json", "--no-figures"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert report.returncode == 0, report.stderr
+    cells = {c["cell"]: c["n_done"] for c in json.loads(report.stdout)["cells"]}
+    assert cells == {"case=learning": 2, "case=no learning": 1}
 
 
 def test_adaptation_pairs_the_policy_before_the_change_with_the_final_one():
