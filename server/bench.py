@@ -22,8 +22,13 @@ experiment runs beside it against alone.
 
 ``python -m server.bench --scrub`` measures time travel instead (:func:`run_scrub_bench`): the live
 run's real-time factor at max speed alone, with one browser watching it, and with one browser
-scrubbing (playing at x10) a finished run; and the frames of its own timeline view that reach the
-scrubbing browser per second.
+scrubbing (playing at x10) a finished run; and, in a window of its own (capturing the frames costs
+CPU), the frames of its own timeline view that reach the scrubbing browser per second. Two figures
+split the browser's cost from the server's: a protocol-level viewer scrubbing (receives its frames,
+renders nothing: the server's own cost), and the scrubbing browser on a core of its own (the server's
+threads on CPU 0, Chromium's on CPU 1, against the server alone on CPU 0). Headless Chromium renders
+WebGL in software, wanting more than a core while anything moves; on two shared cores it takes that
+from the training loop, the same when it only watches the live run.
 
 Numbers depend on the machine (and on whatever else it runs): compare ratios from one run.
 """
@@ -282,8 +287,35 @@ def _own_pose_frames(frames: list[tuple[float, bytes]]) -> int:
     )
 
 
+def _pin(pids: list[int], cpus: set[int]) -> None:
+    """Put every thread of the processes ``pids`` on ``cpus`` (Linux; threads they start later inherit
+    it)."""
+    for pid in pids:
+        try:
+            tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+        except OSError:
+            continue
+        for tid in tids:
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(tid, cpus)
+
+
+def _chromium_pids() -> list[int]:
+    """The Chromium processes running (the bench's own headless one)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and int(entry) != os.getpid():
+            try:
+                with open(f"/proc/{entry}/cmdline", "rb") as f:
+                    if b"chromium" in f.read():
+                        out.append(int(entry))
+            except OSError:
+                continue
+    return out
+
+
 def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 800)) -> dict[str, Any]:
-    """Time travel's cost: see the module docstring. A 120 s run is trained first (at max speed) to
+    """Time travel's cost: see the module docstring. A 300 s run is trained first (at max speed) to
     be scrubbed; then a 3000 s run trains at max speed while the windows are measured."""
     from playwright.sync_api import sync_playwright
 
@@ -291,7 +323,8 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
         raise RuntimeError(f"{CHROMIUM} is missing: apt-get install -y chromium")
     result: dict[str, Any] = {"window_s": window_s, "viewport": list(viewport), "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as runs_dir:
-        proc, base = start_server(runs_dir, "--duration-s", "120", "--friction-schedule", "0:1.0,60:0.1")
+        # 300 s: at x10 it plays for 30 s, longer than the two scrubbing windows
+        proc, base = start_server(runs_dir, "--duration-s", "300", "--friction-schedule", "0:1.0,150:0.1")
         try:
             wait_status(base, lambda st: st["state"] == "running")
             post(base, "/api/speed", {"factor": "max"})
@@ -315,13 +348,10 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
             with sync_playwright() as pw:
                 browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
                 page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
-                frames: list[tuple[float, bytes]] = []
-                page.on(
-                    "websocket",
-                    lambda ws: ws.on(
-                        "framereceived", lambda payload: frames.append((time.perf_counter(), payload))
-                    ),
-                )
+                # The frames are counted in a window of their own: Playwright's capture of every
+                # websocket frame (sent to this process) costs CPU the real time factors must not pay.
+                sockets: list[Any] = []
+                page.on("websocket", sockets.append)
                 page.goto(base + "/")
                 page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
                 page.wait_for_timeout(2000)
@@ -335,18 +365,48 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
                 page.click("#tl-rate button[data-rate='10']")
                 page.click("#tl-play")
                 page.wait_for_timeout(1000)
-                # Playwright delivers the frames only while one of its calls waits: wait in the page,
-                # not with time.sleep, and read the live run's sim time around the window.
+                # Playwright delivers events only while one of its calls waits: wait in the page, not
+                # with time.sleep, and read the live run's sim time around each window.
+                s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+                page.wait_for_timeout(window_s * 1000)
+                s1, t1 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+                result["served_rtf_browser_scrubbing"] = (s1 - s0) / (t1 - t0)
+                frames: list[tuple[float, bytes]] = []
+
+                def on_frame(payload: bytes) -> None:
+                    frames.append((time.perf_counter(), payload))
+
+                for ws in sockets:
+                    ws.on("framereceived", on_frame)
+                page.wait_for_timeout(1000)
                 start = len(frames)
                 s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
                 page.wait_for_timeout(window_s * 1000)
                 s1, t1 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
-                elapsed = t1 - t0
-                result["served_rtf_browser_scrubbing"] = (s1 - s0) / elapsed
+                result["served_rtf_browser_scrubbing_captured"] = (s1 - s0) / (t1 - t0)
                 window = [f for f in frames[start:] if t0 <= f[0] <= t1]
-                result["scrub_frames_per_s"] = _own_pose_frames(window) / elapsed
+                result["scrub_frames_per_s"] = _own_pose_frames(window) / (t1 - t0)
                 result["scrubbed_to_s"] = page.evaluate("tl.t")
+                for ws in sockets:
+                    ws.remove_listener("framereceived", on_frame)
+                own_core = hasattr(os, "sched_setaffinity") and (os.cpu_count() or 1) >= 2
+                if own_core:
+                    # The browser on a core of its own (as on a machine with more cores, or a browser
+                    # elsewhere): the server on CPU 0, Chromium's processes on CPU 1.
+                    _pin([proc.pid], {0})
+                    _pin(_chromium_pids(), {1})
+                    page.evaluate("seek(tl.tStart)")
+                    page.wait_for_timeout(1000)
+                    s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+                    page.wait_for_timeout(window_s * 1000)
+                    s1, t1 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+                    result["served_rtf_browser_scrubbing_own_core"] = (s1 - s0) / (t1 - t0)
+                    result["scrubbed_own_core_to_s"] = page.evaluate("tl.t")  # still playing
                 browser.close()
+            if own_core:
+                time.sleep(1.0)
+                result["served_rtf_alone_pinned"] = served_rtf(base, window_s)
+                _pin([proc.pid], set(range(os.cpu_count() or 1)))
             result["served_rtf_alone_after"] = served_rtf(base, window_s)
         finally:
             stop_server(proc, signal.SIGINT)
@@ -354,13 +414,17 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
     result["ratio_scrubbing_to_alone"] = result["served_rtf_browser_scrubbing"] / alone
     result["ratio_ws_scrubbing_to_alone"] = result["served_rtf_ws_scrubbing"] / alone
     result["ratio_browser_live_to_alone"] = result["served_rtf_browser_live"] / alone
+    if "served_rtf_alone_pinned" in result:
+        result["ratio_scrubbing_own_core_to_alone"] = (
+            result["served_rtf_browser_scrubbing_own_core"] / result["served_rtf_alone_pinned"]
+        )
     result["ratio_scrubbing_to_browser_live"] = (
         result["served_rtf_browser_scrubbing"] / result["served_rtf_browser_live"]
     )
     return result
 
 
-def run_experiment_bench(run_s: float = 200.0, window_s: float = 15.0) -> dict[str, Any]:
+def run_experiment_bench(run_s: float = 600.0, window_s: float = 15.0) -> dict[str, Any]:
     """See the module docstring: 8 runs of ``run_s`` sim seconds each (seeds 0-7)."""
     from learning.study import parse_study, run_study
 
@@ -407,7 +471,7 @@ if __name__ == "__main__":
     parser.add_argument("--load", action="store_true", help="only the load measurement (about 80 s)")
     parser.add_argument("--scrub", action="store_true", help="only time travel's cost (about 70 s)")
     parser.add_argument("--experiments", action="store_true", help="only what experiments cost (a few min)")
-    parser.add_argument("--run-s", type=float, default=200.0, help="--experiments: sim seconds per run")
+    parser.add_argument("--run-s", type=float, default=600.0, help="--experiments: sim seconds per run")
     args = parser.parse_args()
     if args.experiments:
         print(json.dumps(run_experiment_bench(run_s=args.run_s), indent=2))
