@@ -2,9 +2,9 @@
 files (:mod:`learning.study`).
 
 Each builds the experiment its flags describe (:func:`steering_study`, :func:`reproduction_study`),
-runs it with :func:`learning.study.run_study` (local pool or Ray, resumable, into an experiment
-folder) and prints its own table from the runs' summaries. With the default flags the experiment is
-a shipped file's exactly (``sweep --seeds 5`` is ``sweep-45``, ``sweep --frictions
+runs it with :func:`run_alias` (:func:`learning.study.run_study`: local pool or Ray, resumable, into
+an experiment folder) and prints its own table from the runs' summaries. With the default flags the
+experiment is a shipped file's exactly (``sweep --seeds 5`` is ``sweep-45``, ``sweep --frictions
 0.05,0.2,0.5,1.0,2.0 --offsets 45,-45,90,-90 --seeds 3`` is ``steering-grid``, ``reproduce --seeds 10
 --no-frozen-run`` is ``paper-10-seeds``), so it shares that file's name and folder. They take minutes;
 the test suite checks the same behaviour on short runs.
@@ -211,9 +211,19 @@ def _steering_tags(condition: str, offset: float, seed: int) -> dict[str, Any]:
     return {"condition": condition, "seed": seed, "offset_deg": offset, "side": 1 if offset >= 0 else -1}
 
 
-def collect(folder: str | Path, study: Study, tags: Tags) -> list[dict[str, Any]]:
-    """One result per run of ``study`` in ``folder``: its tags, run id and summary.json (None if the
-    run left none, e.g. a worker that died)."""
+def run_alias(
+    study: Study,
+    tags: Tags,
+    folder: str | Path,
+    engine: str = "local",
+    jobs: int = 2,
+    address: str | None = None,
+    progress: Callable[[dict[str, Any], dict[str, int]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run ``study`` into ``folder`` (:func:`learning.study.run_study`: resumable) and return one
+    result per run: its tags, run id and summary.json (None if the run left none, e.g. a worker that
+    died)."""
+    run_study(study, folder, engine=engine, jobs=jobs, address=address, progress=progress)
     out = []
     for r in study.runs():
         try:
@@ -228,33 +238,20 @@ def _phases(result: dict[str, Any]) -> list[dict[str, Any]]:
     return (result.get("summary") or {}).get("phases") or []
 
 
-def steering_sweep(
-    base: dict[str, Any],
-    conditions: list[str],
-    seeds: list[int],
-    experiments_dir: str | Path,
-    offset_deg: float = 45.0,
-    duration_s: float = 1000.0,
-    switch_s: float = 500.0,
-    offsets_deg: list[float] | None = None,
-    engine: str = "local",
-    jobs: int = 2,
-    address: str | None = None,
-    progress: Callable[[dict[str, Any], dict[str, int]], None] | None = None,
-) -> tuple[Path, list[dict[str, Any]]]:
-    """Run :func:`steering_study` into ``experiments_dir/<name>`` (resumable) and return the folder
-    and one result per run, in the order condition, seed, offset, with the success of each."""
-    study, tags = steering_study(base, conditions, seeds, offset_deg, duration_s, switch_s, offsets_deg)
-    folder = Path(experiments_dir) / study.name
-    run_study(study, folder, engine=engine, jobs=jobs, address=address, progress=progress)
-    results = collect(folder, study, tags)
-    offsets = [float(o) for o in (offsets_deg if offsets_deg is not None else [offset_deg, -offset_deg])]
-    results.sort(
-        key=lambda r: (
-            conditions.index(r["condition"]),
-            seeds.index(r["seed"]),
-            offsets.index(r["offset_deg"]),
-        )
+def judge_steering(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The results of a :func:`steering_study` in the order condition, seed, offset (each as first
+    given), with each run's last-200-s error, its maximum, the speed, the final weights, success and
+    strict success."""
+
+    def rank(key: str) -> dict[Any, int]:
+        order: dict[Any, int] = {}
+        for r in results:
+            order.setdefault(r[key], len(order))
+        return order
+
+    conditions, seeds, offsets = rank("condition"), rank("seed"), rank("offset_deg")
+    results = sorted(
+        results, key=lambda r: (conditions[r["condition"]], seeds[r["seed"]], offsets[r["offset_deg"]])
     )
     for r in results:
         last = (_phases(r) or [{}])[-1]
@@ -269,11 +266,11 @@ def steering_sweep(
         r["strict_success"] = bool(
             r["success"] and worst is not None and worst <= MAX_ERROR_DEG and speed is not None and speed > 0
         )
-    return folder, results
+    return results
 
 
 def format_steering(results: list[dict[str, Any]], offset_deg: float) -> str:
-    """Success table of :func:`steering_sweep`, with 95 % Wilson intervals per condition."""
+    """Success table of :func:`judge_steering`'s results, with 95 % Wilson intervals per condition."""
     lines = [
         "Robust steering: start off the target by the offset (or, for a switch, re-targeted by it at the "
         "switch);",
@@ -338,24 +335,6 @@ def reproduction_study(
     return study, tags
 
 
-def reproduction(
-    base: dict[str, Any],
-    seeds: list[int],
-    experiments_dir: str | Path,
-    include_no_learning: bool = True,
-    engine: str = "local",
-    jobs: int = 2,
-    address: str | None = None,
-    progress: Callable[[dict[str, Any], dict[str, int]], None] | None = None,
-) -> tuple[Path, list[dict[str, Any]]]:
-    """Run :func:`reproduction_study` into ``experiments_dir/<name>`` (resumable); the folder and one
-    result per run (learning runs by seed, then the one without learning)."""
-    study, tags = reproduction_study(base, seeds, include_no_learning)
-    folder = Path(experiments_dir) / study.name
-    run_study(study, folder, engine=engine, jobs=jobs, address=address, progress=progress)
-    return folder, collect(folder, study, tags)
-
-
 def evaluate_policy(
     base: ExperimentConfig,
     weights: list[float],
@@ -395,9 +374,10 @@ def adaptation(
     settle_s: float = 50.0,
     seconds: float = 300.0,
 ) -> list[dict[str, Any]]:
-    """For every learning run of :func:`reproduction`: the policy at the end of its first phase
-    (before the friction change) and the final one, each evaluated frozen at the last phase's friction
-    (:func:`evaluate_policy`, same seed). Whether adapting paid shows as a higher mean reward."""
+    """For every learning run of a :func:`reproduction_study` (as :func:`run_alias` returns them):
+    the policy at the end of its first phase (before the friction change) and the final one, each
+    evaluated frozen at the last phase's friction (:func:`evaluate_policy`, same seed). Whether
+    adapting paid shows as a higher mean reward."""
     runs = [r for r in results if r["learning"] and len(_phases(r)) >= 2]
     tasks = []
     for r in runs:
@@ -448,7 +428,7 @@ def format_adaptation(rows: list[dict[str, Any]]) -> str:
 
 
 def format_reproduction(results: list[dict[str, Any]]) -> str:
-    """Per-phase table of :func:`reproduction`; success per the issue's criterion."""
+    """Per-phase table of :func:`reproduction_study`'s results; success per the issue's criterion."""
     lines = [
         "Paper reproduction: per friction phase, last 200 s",
         f"{'seed':>4} {'learn':>5} {'phase':>12} {'mu':>5} {'err (deg)':>10} {'speed (m/s)':>12} "

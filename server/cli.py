@@ -203,16 +203,18 @@ def cmd_experiment_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _alias_run(args: argparse.Namespace, study, run) -> tuple:
-    """Run an alias command's experiment (``run(progress)`` -> (folder, results)) with a progress bar;
-    the folder is printed first, so a killed command can be resumed or reported."""
+def _alias_run(args: argparse.Namespace, study, tags) -> list:
+    """Run the experiment of ``reproduce`` or ``sweep`` into its folder with a progress bar (the
+    folder is printed first, so a killed command can be resumed or reported); the runs' results."""
     from pathlib import Path
+
+    from learning.sweep import run_alias
 
     folder = Path(args.experiments_dir) / study.name
     print(f"experiment {study.name}: {len(study.runs())} runs in {folder}", flush=True)
     bar, progress = _progress_bar(study, folder, args.quiet)
     try:
-        return run(progress)
+        return run_alias(study, tags, folder, args.engine, args.jobs, args.address, progress)
     finally:
         bar.close()
 
@@ -222,23 +224,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         adaptation,
         format_adaptation,
         format_reproduction,
-        reproduction,
         reproduction_study,
         save_results,
     )
 
     cfg = build_config(args)  # checks every flag before anything runs
-    base = config_overrides(args)
     seeds = list(range(args.seeds))
-    include = not args.no_frozen_run
-    study, _ = reproduction_study(base, seeds, include)
-    _, results = _alias_run(
-        args,
-        study,
-        lambda progress: reproduction(
-            base, seeds, args.experiments_dir, include, args.engine, args.jobs, args.address, progress
-        ),
-    )
+    study, tags = reproduction_study(config_overrides(args), seeds, not args.no_frozen_run)
+    results = _alias_run(args, study, tags)
     print(format_reproduction(results))
     if args.adaptation:
         rows = adaptation(cfg, results, jobs=args.jobs)
@@ -251,10 +244,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from learning.sweep import format_steering, parse_condition, save_results, steering_study, steering_sweep
+    from learning.sweep import format_steering, judge_steering, parse_condition, save_results, steering_study
 
     build_config(args)  # checks every flag before anything runs
-    base = config_overrides(args)
     conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
     if args.frictions is not None:
         conditions = [f"mu{mu:g}" for mu in args.frictions]
@@ -263,28 +255,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             parse_condition(name)
         except ValueError as exc:
             raise ConfigError(f"--conditions: {exc}") from None
-    seeds = list(range(args.seeds))
     offsets = list(args.offsets) if args.offsets is not None else None
-    shape = (conditions, seeds, args.offset_deg, args.run_duration, args.switch_s, offsets)
-    study, _ = steering_study(base, *shape)
-    _, results = _alias_run(
-        args,
-        study,
-        lambda progress: steering_sweep(
-            base,
-            conditions,
-            seeds,
-            args.experiments_dir,
-            args.offset_deg,
-            args.run_duration,
-            args.switch_s,
-            offsets,
-            args.engine,
-            args.jobs,
-            args.address,
-            progress,
-        ),
+    study, tags = steering_study(
+        config_overrides(args),
+        conditions,
+        list(range(args.seeds)),
+        args.offset_deg,
+        args.run_duration,
+        args.switch_s,
+        offsets,
     )
+    results = judge_steering(_alias_run(args, study, tags))
     print(format_steering(results, args.offset_deg))
     if args.out:
         save_results(results, args.out)
