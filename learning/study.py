@@ -566,6 +566,15 @@ def bootstrap_interval(
     return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
+def read_summary(folder: str | Path, run_id: str) -> dict[str, Any] | None:
+    """The summary.json of the experiment's run ``run_id``, or None if it left none (not run yet,
+    interrupted, or a worker that died)."""
+    try:
+        return json.loads((Path(folder) / RUNS_SUBDIR / run_id / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def study_report(folder: str | Path) -> dict[str, Any]:
     """Per grid cell: k of n successes (95 % Wilson interval), per phase mean heading error and forward
     speed over the finished runs (95 % bootstrap interval over seeds), final weights mean and sd."""
@@ -574,12 +583,7 @@ def study_report(folder: str | Path) -> dict[str, Any]:
     study = parse_study(tomllib.loads(doc["file"]), doc["file"])
     cells: dict[str, list[tuple[StudyRun, dict[str, Any] | None]]] = {}
     for r in study.runs():
-        summary = None
-        try:
-            summary = json.loads((folder / RUNS_SUBDIR / r.run_id / "summary.json").read_text())
-        except (OSError, ValueError):
-            pass
-        cells.setdefault(study.cell_of(r), []).append((r, summary))
+        cells.setdefault(study.cell_of(r), []).append((r, read_summary(folder, r.run_id)))
     out_cells = []
     for cell, items in cells.items():
         done = [(r, s) for r, s in items if s is not None]

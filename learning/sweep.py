@@ -23,10 +23,10 @@ from typing import Any
 from learning.config import ConfigError, ExperimentConfig, check_friction, merge
 from learning.pool import map_jobs
 from learning.study import (
-    RUNS_SUBDIR,
     Study,
     parse_study,
     rate_text,
+    read_summary,
     run_study,
     shipped_twin,
     to_toml,
@@ -224,14 +224,8 @@ def run_alias(
     result per run: its tags, run id and summary.json (None if the run left none, e.g. a worker that
     died)."""
     run_study(study, folder, engine=engine, jobs=jobs, address=address, progress=progress)
-    out = []
-    for r in study.runs():
-        try:
-            summary = json.loads((Path(folder) / RUNS_SUBDIR / r.run_id / "summary.json").read_text())
-        except (OSError, ValueError):
-            summary = None
-        out.append({**tags[r.run_id], "run_id": r.run_id, "summary": summary})
-    return out
+    runs = study.runs()
+    return [{**tags[r.run_id], "run_id": r.run_id, "summary": read_summary(folder, r.run_id)} for r in runs]
 
 
 def _phases(result: dict[str, Any]) -> list[dict[str, Any]]:

@@ -287,6 +287,16 @@ def _own_pose_frames(frames: list[tuple[float, bytes]]) -> int:
     )
 
 
+def _page_rtf(base: str, page: Any, window_s: float) -> tuple[float, float, float]:
+    """The live run's sim seconds per wall second while ``page`` waits ``window_s`` (Playwright
+    delivers its events only while one of its calls waits, so wait in the page, not with
+    time.sleep); and the window's start and end (perf_counter)."""
+    s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+    page.wait_for_timeout(window_s * 1000)
+    s1, t1 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
+    return (s1 - s0) / (t1 - t0), t0, t1
+
+
 def _pin(pids: list[int], cpus: set[int]) -> None:
     """Put every thread of the processes ``pids`` on ``cpus`` (Linux; threads they start later inherit
     it)."""
@@ -355,22 +365,13 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
                 page.goto(base + "/")
                 page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30000)
                 page.wait_for_timeout(2000)
-                s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
-                page.wait_for_timeout(window_s * 1000)
-                result["served_rtf_browser_live"] = (get_json(base, "/api/status")["sim_time_s"] - s0) / (
-                    time.perf_counter() - t0
-                )
+                result["served_rtf_browser_live"] = _page_rtf(base, page, window_s)[0]
                 page.evaluate(f"watchRun({json.dumps(finished)})")
                 page.wait_for_function("() => !tl.live && tl.t !== null && tl.tEnd > 0")
                 page.click("#tl-rate button[data-rate='10']")
                 page.click("#tl-play")
                 page.wait_for_timeout(1000)
-                # Playwright delivers events only while one of its calls waits: wait in the page, not
-                # with time.sleep, and read the live run's sim time around each window.
-                s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
-                page.wait_for_timeout(window_s * 1000)
-                s1, t1 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
-                result["served_rtf_browser_scrubbing"] = (s1 - s0) / (t1 - t0)
+                result["served_rtf_browser_scrubbing"] = _page_rtf(base, page, window_s)[0]
                 frames: list[tuple[float, bytes]] = []
 
                 def on_frame(payload: bytes) -> None:
@@ -380,10 +381,7 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
                     ws.on("framereceived", on_frame)
                 page.wait_for_timeout(1000)
                 start = len(frames)
-                s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
-                page.wait_for_timeout(window_s * 1000)
-                s1, t1 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
-                result["served_rtf_browser_scrubbing_captured"] = (s1 - s0) / (t1 - t0)
+                result["served_rtf_browser_scrubbing_captured"], t0, t1 = _page_rtf(base, page, window_s)
                 window = [f for f in frames[start:] if t0 <= f[0] <= t1]
                 result["scrub_frames_per_s"] = _own_pose_frames(window) / (t1 - t0)
                 result["scrubbed_to_s"] = page.evaluate("tl.t")
@@ -397,10 +395,7 @@ def run_scrub_bench(window_s: float = 10.0, viewport: tuple[int, int] = (1280, 8
                     _pin(_chromium_pids(), {1})
                     page.evaluate("seek(tl.tStart)")
                     page.wait_for_timeout(1000)
-                    s0, t0 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
-                    page.wait_for_timeout(window_s * 1000)
-                    s1, t1 = get_json(base, "/api/status")["sim_time_s"], time.perf_counter()
-                    result["served_rtf_browser_scrubbing_own_core"] = (s1 - s0) / (t1 - t0)
+                    result["served_rtf_browser_scrubbing_own_core"] = _page_rtf(base, page, window_s)[0]
                     result["scrubbed_own_core_to_s"] = page.evaluate("tl.t")  # still playing
                 browser.close()
             if own_core:
