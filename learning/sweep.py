@@ -153,6 +153,7 @@ def steering_study(
     _unique(offsets, "--offsets")
     _unique(seeds, "--seeds")
     parsed = [parse_condition(name) for name in conditions]
+    _unique([(c.first_friction, c.second_friction) for c in parsed], "--conditions (the same frictions)")
     doc: dict[str, Any] = {
         "name": "sweep",
         "description": (

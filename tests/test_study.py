@@ -452,8 +452,9 @@ def test_the_commands_are_aliases_of_the_shipped_files():
     assert not own.config(own.runs()[-1]).learner.learning and own.config(own.runs()[-1]).seed == 0
     other, _ = steering_study({"learner": {"sigma": 0.05}}, paper, list(range(5)))
     assert other.name.startswith("sweep-") and other.name != "sweep-45"
-    with pytest.raises(ConfigError, match="given twice"):
-        steering_study({}, ["mu1.0", "mu1.0"], [0])
+    for twice in (["mu1.0", "mu1.0"], ["mu1.0", "mu1"]):
+        with pytest.raises(ConfigError, match="given twice"):
+            steering_study({}, twice, [0])
 
 
 # ---------------------------------------------------------------------- running locally
