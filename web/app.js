@@ -256,6 +256,19 @@ function cell(tr, content, cls) {
   return td;
 }
 
+// The table's body, emptied; with one "none yet" row spanning every column if ``rows`` is empty.
+function emptyTable(tableId, rows, emptyText) {
+  const table = $(tableId);
+  const tbody = table.querySelector("tbody");
+  tbody.replaceChildren();
+  if (!rows.length) {
+    const tr = document.createElement("tr");
+    cell(tr, emptyText, "muted").colSpan = table.querySelectorAll("thead th").length || 1;
+    tbody.appendChild(tr);
+  }
+  return tbody;
+}
+
 async function refreshRuns() {
   let rows;
   try {
@@ -263,14 +276,8 @@ async function refreshRuns() {
   } catch (_) {
     return;
   }
-  const tbody = $("runs-table").querySelector("tbody");
-  tbody.replaceChildren();
-  if (!rows.length) {
-    const tr = document.createElement("tr");
-    cell(tr, "no runs yet", "muted").colSpan = 8;
-    tbody.appendChild(tr);
-    return;
-  }
+  const tbody = emptyTable("runs-table", rows, "no runs yet");
+  if (!rows.length) return;
   for (const r of rows) {
     const tr = document.createElement("tr");
     if (r.current) tr.className = "current";

@@ -79,13 +79,7 @@ async function refreshExperiments() {
   } catch (_) {
     return;
   }
-  const tbody = $("exp-table").querySelector("tbody");
-  tbody.replaceChildren();
-  if (!rows.length) {
-    const tr = document.createElement("tr");
-    cell(tr, "no experiments yet", "muted").colSpan = 5;
-    tbody.appendChild(tr);
-  }
+  const tbody = emptyTable("exp-table", rows, "no experiments yet");
   for (const e of rows) {
     const tr = document.createElement("tr");
     tr.dataset.experiment = e.experiment_id;
