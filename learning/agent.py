@@ -43,6 +43,12 @@ class CriticConfig:
     """Gaussian standard deviation in units of the centre spacing."""
     bias_feature: bool = True
     """Add a constant feature (the critic's bias)."""
+    speed_centres: int = 0
+    """Centres of an extra, additive basis over s5, the body's forward speed along the target (the
+    links' centroid velocity over the last control interval, m/s): V = grid(s1..s4) + g(s5) + bias.
+    0 leaves it out (the paper's critic, on s1..s4 only)."""
+    speed_range_mps: tuple[float, float] = (-1.0, 2.0)
+    """s5 range (m/s): the centres are spread evenly over it and s5 is clipped to it."""
 
     def __post_init__(self) -> None:
         if self.s1_centres < 2:
@@ -54,6 +60,11 @@ class CriticConfig:
                 raise ValueError(f"{name}_centres: must be >= 1, got {n}")
             if len(rng) != 2 or not (np.isfinite(rng).all() and rng[1] > rng[0]):
                 raise ValueError(f"{name} range must be two finite numbers lo < hi, got {rng}")
+        if self.speed_centres < 0 or (self.speed_centres == 1):
+            raise ValueError(f"speed_centres: must be 0 (off) or >= 2, got {self.speed_centres}")
+        lo, hi = self.speed_range_mps
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            raise ValueError(f"speed_range_mps: must be two finite numbers lo < hi, got {(lo, hi)}")
         if not (self.width > 0 and math.isfinite(self.width)):
             raise ValueError(f"width: must be positive, got {self.width}")
 
@@ -77,10 +88,18 @@ class GaussianGridBasis:
         self._inv_width = [
             1.0 / (cfg.width * ((hi - lo) / (n - 1) if n > 1 else (hi - lo))) for n, (lo, hi) in specs
         ]
-        self.size = n1 * int(np.prod([n for n, _ in specs])) + (1 if cfg.bias_feature else 0)
+        self.grid_size = n1 * int(np.prod([n for n, _ in specs]))
+        lo, hi = cfg.speed_range_mps
+        self._speed_centres = np.linspace(lo, hi, cfg.speed_centres) if cfg.speed_centres else None
+        self._speed_lo, self._speed_hi = lo, hi
+        self._speed_inv_width = (
+            1.0 / (cfg.width * (hi - lo) / (cfg.speed_centres - 1)) if cfg.speed_centres else 0.0
+        )
+        self.size = self.grid_size + cfg.speed_centres + (1 if cfg.bias_feature else 0)
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
-        """Activations phi(s), shape (size,), for features s = (s1, s2, s3, s4)."""
+        """Activations phi(s), shape (size,), for features s = (s1, s2, s3, s4[, s5]): the grid's,
+        then the speed basis's (when configured; it reads s5), then the bias."""
         dist = np.remainder(s[0] - self._s1_centres + math.pi, 2 * math.pi) - math.pi
         g = np.exp(-0.5 * (dist * self._s1_inv_width) ** 2)
         parts = [g / g.sum()]
@@ -89,10 +108,14 @@ class GaussianGridBasis:
             g = np.exp(-0.5 * ((rest[d] - self._centres[d]) * self._inv_width[d]) ** 2)
             parts.append(g / g.sum())
         phi = np.multiply.outer(np.multiply.outer(parts[0], parts[1]), np.multiply.outer(parts[2], parts[3]))
-        phi = phi.ravel()
+        extra = []
+        if self._speed_centres is not None:
+            v = min(max(s[4], self._speed_lo), self._speed_hi)
+            g = np.exp(-0.5 * ((v - self._speed_centres) * self._speed_inv_width) ** 2)
+            extra.append(g / g.sum())
         if self.cfg.bias_feature:
-            phi = np.append(phi, 1.0)
-        return phi
+            extra.append(np.ones(1))
+        return np.concatenate([phi.ravel(), *extra]) if extra else phi.ravel()
 
 
 @dataclass(frozen=True)

@@ -299,6 +299,18 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return dataclasses.asdict(cfg)
 
 
+def identity_dict(cfg: ExperimentConfig) -> dict[str, Any]:
+    """:func:`to_dict` less the fields that were added after runs existed and that change nothing at
+    their inert value: what an experiment's digest hashes, so adding such a field does not turn
+    every experiment folder made before it into "another version" of its experiment. Today: the
+    critic's speed basis while it is off (``learner.critic.speed_centres`` 0 and its range)."""
+    doc = to_dict(cfg)
+    critic = doc["learner"]["critic"]
+    if critic["speed_centres"] == 0:
+        del critic["speed_centres"], critic["speed_range_mps"]
+    return doc
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML config file into a dict (validated later by :func:`from_dict`)."""
     try:

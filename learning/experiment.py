@@ -143,6 +143,7 @@ class Trainer:
         self.phases: list[PhaseStats] = [
             PhaseStats(0.0, self.system.friction, self.target_deg, self._window_len)
         ]
+        self._centroid_velocity = np.zeros(2)
         self._features = self._observe()
         self.last: StepRecord | None = None
         self.wall_start = time.perf_counter()
@@ -257,19 +258,26 @@ class Trainer:
             self._features = self._observe()
             self._start_phase()
 
-    def _observe(self) -> np.ndarray:
-        """Features s1..s4 (eqs. 13-16) of the current state. Also keeps the link positions and the
-        body heading they came from, so a step reads the bodies once."""
+    def _observe(self, previous_centroid: np.ndarray | None = None) -> np.ndarray:
+        """Features s1..s4 (eqs. 13-16) of the current state, and s5: the links' centroid velocity
+        along the target (m/s) over the interval that ended here (``previous_centroid`` is where the
+        centroid was at its start; without it the last velocity is kept, e.g. when only the target
+        changed). s5 is for the critic's speed basis (``learner.critic.speed_centres``). Also keeps
+        the link positions and the body heading they came from, so a step reads the bodies once."""
         s = self.system
         self._links = s.link_positions()
+        if previous_centroid is not None:
+            self._centroid_velocity = (self._links.mean(axis=0) - previous_centroid) / self.dt_s
         self._heading = feat.body_heading(self._links)
         s3, s4 = feat.motoneuron_sums(s.motoneurons())
+        target = s.target_heading_rad
         return np.array(
             [
-                feat.heading_error(self._heading, s.target_heading_rad),  # s1, eq. (13)
+                feat.heading_error(self._heading, target),  # s1, eq. (13)
                 feat.curvature(s.joint_angles()),
                 s3,
                 s4,
+                self._centroid_velocity[0] * math.cos(target) + self._centroid_velocity[1] * math.sin(target),
             ]
         )
 
@@ -281,10 +289,11 @@ class Trainer:
         agent = self.agent
         try:
             u_l, u_r = agent.act(self._features)
+            previous_centroid = self._links.mean(axis=0)
             result = self.system.advance(u_l, u_r)
             learner = self.cfg.learner
             r = feat.interval_reward(result, learner.torque_cost, learner.reward_off_target_speed)
-            next_features = self._observe()
+            next_features = self._observe(previous_centroid)
             value = agent.value
             actor_active = self.sim_time_s >= self.cfg.learner.actor_warmup_s
             delta = agent.learn(r, next_features, actor_active=actor_active)

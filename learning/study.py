@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from learning.config import ConfigError, ExperimentConfig, from_dict, merge, nest, to_dict
+from learning.config import ConfigError, ExperimentConfig, from_dict, identity_dict, merge, nest, to_dict
 
 STUDY_KEYS = ("name", "description", "base", "grid", "cases", "success")
 SUCCESS_KEYS = ("metric", "max", "phases", "forward", "max_error_deg")
@@ -141,7 +141,7 @@ class Study:
         """A hash of every run's id and whole config: two files with the same digest run the same."""
         import hashlib
 
-        doc = [[r.run_id, to_dict(self.config(r))] for r in self.runs()]
+        doc = [[r.run_id, identity_dict(self.config(r))] for r in self.runs()]
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
     def cell_of(self, run: StudyRun) -> str:

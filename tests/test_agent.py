@@ -206,3 +206,32 @@ def test_policy_s1_is_a_circular_mean():
     assert math.degrees(got) == pytest.approx(10.0)
     plain = ActorCritic(LearnerConfig(), np.random.default_rng(0))
     assert plain.policy_s1(0.123) == 0.123
+
+
+def test_speed_basis_off_is_the_papers_critic_and_on_adds_a_normalised_block():
+    """speed_centres 0 (the default) gives exactly the grid and the bias, ignoring s5; n > 0 puts n
+    normalised Gaussians over s5 between them, peaked where s5 is and clipped to the range."""
+    off = GaussianGridBasis(CriticConfig())
+    s = np.array([0.2, 1.0, 12.0, 9.0, 0.8])
+    assert np.array_equal(off(s), off(s[:4]))
+    on = GaussianGridBasis(CriticConfig(speed_centres=7, speed_range_mps=(-1.0, 2.0)))
+    phi = on(s)
+    grid = off(s)
+    assert phi.shape == (grid.size + 7,)
+    assert np.array_equal(phi[: grid.size - 1], grid[:-1]) and phi[-1] == 1.0
+    speed = phi[grid.size - 1 : -1]
+    assert speed.sum() == pytest.approx(1.0) and np.all(speed > 0)
+    centres = np.linspace(-1.0, 2.0, 7)
+    for v in (-0.9, 0.0, 0.55, 1.5, 1.95):
+        block = on(np.array([0.2, 1.0, 12.0, 9.0, v]))[grid.size - 1 : -1]
+        assert centres[np.argmax(block)] == pytest.approx(centres[np.argmin(np.abs(centres - v))])
+    hi = on(np.array([0.2, 1.0, 12.0, 9.0, 2.0]))
+    assert np.array_equal(on(np.array([0.2, 1.0, 12.0, 9.0, 50.0])), hi)
+
+
+@pytest.mark.parametrize(
+    "bad", [{"speed_centres": 1}, {"speed_centres": -2}, {"speed_range_mps": (1.0, 1.0)}]
+)
+def test_speed_basis_config_is_checked(bad):
+    with pytest.raises(ValueError):
+        CriticConfig(**bad)

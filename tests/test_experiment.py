@@ -125,6 +125,25 @@ def test_target_schedule_changes_the_error(tmp_path):
     assert [p["target_heading_deg"] for p in summary["phases"]] == [0.0, 30.0]
 
 
+def test_s5_is_the_centroid_velocity_along_the_target():
+    """The critic's speed feature is the links' centroid displacement over the interval, divided
+    by the interval, resolved along the target; a target change re-resolves it, not zeroes it."""
+    cfg = from_dict(ExperimentConfig, {"duration_s": 6.0, "target_schedule": [[3.0, 90.0]]})
+    trainer = Trainer(cfg)
+    records = [trainer.step() for _ in range(60)]
+    dt = cfg.system.control_interval_s
+    checked = 0
+    for prev, rec in zip(records[:-1], records[1:], strict=True):
+        v = (np.array(rec.centroid_xy) - np.array(prev.centroid_xy)) / dt
+        target = math.radians(rec.target_deg)
+        assert rec.features[4] == pytest.approx(v[0] * math.cos(target) + v[1] * math.sin(target), abs=1e-9)
+        checked += 1
+    assert checked == 59
+    # The snake crawls along x: s5 is its forward speed before the target turns to 90 deg.
+    assert np.mean([r.features[4] for r in records[20:29]]) > 0.3
+    assert abs(np.mean([r.features[4] for r in records[31:]])) < 0.3
+
+
 def test_learning_steers_toward_the_target():
     """Started 45 deg off at friction 0.1, the learner brings the heading within 10 deg in 200 s;
     with learning disabled the snake stays far off (it keeps its heading, give or take the drift of

@@ -457,6 +457,24 @@ def test_the_commands_are_aliases_of_the_shipped_files():
             steering_study({}, twice, [0])
 
 
+def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_changes_it():
+    """The critic's speed basis came after experiment folders existed: off (its default) it is left
+    out of the digest, so a folder made before it still resumes; on, it is another experiment."""
+    from learning.config import identity_dict
+
+    doc = identity_dict(ExperimentConfig())
+    assert (
+        "speed_centres" not in doc["learner"]["critic"] and "speed_range_mps" not in doc["learner"]["critic"]
+    )
+    before = {k: v for k, v in to_dict(ExperimentConfig()).items() if k != "learner"}
+    assert {k: v for k, v in doc.items() if k != "learner"} == before
+    grid = find_study("aligned-hold")
+    on = steering_study({"learner": {"critic": {"speed_centres": 7}}}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
+    off = steering_study({}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
+    assert on.digest() != off.digest() and grid.digest() != on.digest()
+    assert identity_dict(on.config(on.runs()[0]))["learner"]["critic"]["speed_centres"] == 7
+
+
 # ---------------------------------------------------------------------- running locally
 def test_a_local_run_writes_experiment_json_and_every_run_folder(tiny, local_run):
     """experiment.json lists the 4 runs finished with their params and cells; each run folder holds
