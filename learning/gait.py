@@ -21,6 +21,11 @@ over the whole range) are in :func:`gait_checks`.
 ``snakecpg gait --wander`` adds :func:`heading_wander`: how far the straight crawl's heading wanders
 under the learner's exploration noise, the plant disturbance the learner has to correct (it picked
 the gait's damping, README "How the gait's gains were chosen").
+
+``snakecpg gait --step D`` adds :func:`drive_step_response`: how the reward, the forward speed and
+sum tau^2 answer a step of the common drive from 0.5 to 0.5 + D, over time: when a higher drive
+pays (its torque costs at once, its speed comes later), and so what the learner's discount sees of
+the landscape that w3 climbs.
 """
 
 from __future__ import annotations
@@ -173,6 +178,113 @@ def format_wander(rows: list[dict[str, Any]]) -> str:
     ]
     for mu, r in worst.items():
         lines.append(f"{mu:>5g} {r['wander_deg_s']:>15.2f} {r['largest_turn_deg_s']:>16.2f}")
+    return "\n".join(lines)
+
+
+STEP_WINDOWS_S = (
+    (0.0, 0.2),
+    (0.2, 0.5),
+    (0.5, 1.0),
+    (1.0, 2.0),
+    (2.0, 4.0),
+    (4.0, 8.0),
+    (8.0, 15.0),
+    (15.0, 30.0),
+)
+"""Windows after the drive step (s) over which :func:`drive_step_response` averages the changes."""
+
+
+def drive_step_response(
+    cfg: ExperimentConfig, friction: float, step: float, before_s: float = 15.0
+) -> dict[str, Any]:
+    """Crawl straight at drive 0.5 / 0.5 for ``before_s``, then at 0.5 + ``step`` on both sides for
+    the last window's end (30 s). Per window of STEP_WINDOWS_S: the mean change, against the last 5 s
+    before the step, of reward eq. (9) (the target along the start), of the head's velocity along
+    the target (eq. (9)'s x-dot_1, m/s) and of sum tau^2 (N^2 m^2). Also the change's discounted sum
+    over the 30 s, sum_k gamma^k dr_k, with the learner's gamma (``discounted_gain``; its per-step
+    sign is what the learner's discounted return says of the higher drive), its undiscounted mean
+    over the last 15 s (``steady_gain``, the landscape's answer) and ``pays_after_s``: the time from
+    which on every 1 s running mean of the change is positive (None if the last one is not)."""
+    from sim.coupled import CoupledSystem
+
+    system = CoupledSystem(cfg.system)
+    system.reset(heading_rad=0.0, target_heading_rad=0.0)
+    system.set_friction(friction)
+    dt = cfg.system.control_interval_s
+    n_before = int(round(before_s / dt))
+    n_after = int(round(STEP_WINDOWS_S[-1][1] / dt))
+    rows = []
+    for k in range(n_before + n_after):
+        drive = 0.5 + (step if k >= n_before else 0.0)
+        res = system.advance(drive, drive)
+        r = feat.interval_reward(res, cfg.learner.torque_cost, cfg.learner.reward_off_target_speed)
+        rows.append((r, res.head_velocity_along_mps, res.torque_sq_sum))
+    data = np.array(rows)
+    base = data[n_before - int(round(5.0 / dt)) : n_before].mean(axis=0)
+    change = data[n_before:] - base
+    windows = []
+    for a, b in STEP_WINDOWS_S:
+        part = change[int(round(a / dt)) : int(round(b / dt))].mean(axis=0)
+        windows.append(
+            {
+                "from_s": a,
+                "to_s": b,
+                "d_reward": float(part[0]),
+                "d_speed_mps": float(part[1]),
+                "d_sum_tau2": float(part[2]),
+            }
+        )
+    dr = change[:, 0]
+    per_s = int(round(1.0 / dt))
+    running = np.convolve(dr, np.ones(per_s) / per_s, mode="valid")
+    negative = np.flatnonzero(running <= 0)
+    if negative.size == 0:
+        pays_after = 0.0
+    elif negative[-1] == running.size - 1:
+        pays_after = None
+    else:
+        pays_after = float((negative[-1] + 1) * dt)
+    return {
+        "friction": friction,
+        "step": step,
+        "base_reward": float(base[0]),
+        "windows": windows,
+        "discounted_gain": float(np.sum(cfg.learner.gamma ** np.arange(dr.size) * dr)),
+        "steady_gain": float(dr[-int(round(15.0 / dt)) :].mean()),
+        "pays_after_s": pays_after,
+    }
+
+
+def _step(args: tuple[ExperimentConfig, float, float]) -> dict[str, Any]:
+    return drive_step_response(*args)
+
+
+def step_scan(
+    cfg: ExperimentConfig, frictions: tuple[float, ...], step: float, jobs: int = 2
+) -> list[dict[str, Any]]:
+    """:func:`drive_step_response` for every friction, in order."""
+    return map_jobs(_step, [(cfg, mu, step) for mu in frictions], jobs)
+
+
+def format_step(rows: list[dict[str, Any]], gamma: float) -> str:
+    """Per friction: the windows' changes, the discounted and the steady gain."""
+    step = rows[0]["step"] if rows else float("nan")
+    lines = [
+        f"Common drive stepped from 0.5 to {0.5 + step:g} (both sides, no noise): "
+        "change against the 5 s before",
+        f"{'mu':>5} {'window (s)':>10} {'d reward':>9} {'d speed':>8} {'d sum t2':>9}",
+    ]
+    for r in rows:
+        for w in r["windows"]:
+            lines.append(
+                f"{r['friction']:>5g} {w['from_s']:>4g}-{w['to_s']:<5g} {w['d_reward']:>+9.3f} "
+                f"{w['d_speed_mps']:>+8.3f} {w['d_sum_tau2']:>+9.3f}"
+            )
+        pays = "never" if r["pays_after_s"] is None else f"after {r['pays_after_s']:.1f} s"
+        lines.append(
+            f"{r['friction']:>5g} discounted (gamma {gamma:g}) {r['discounted_gain']:+.3f}, "
+            f"steady (last 15 s) {r['steady_gain']:+.3f} per step; pays {pays}"
+        )
     return "\n".join(lines)
 
 

@@ -287,9 +287,24 @@ def _float_list(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"a comma-separated list of numbers: {exc}") from None
 
 
+def _drive_step(text: str) -> float:
+    value = _finite_float(text)
+    if not -0.3 <= value <= 0.3 or value == 0:
+        raise argparse.ArgumentTypeError(f"a drive step in [-0.3, 0.3], not 0: got {value:g}")
+    return value
+
+
 def cmd_gait(args: argparse.Namespace) -> int:
     from learning.config import check_friction
-    from learning.gait import format_gait, format_wander, gait_scan, scan_runs, wander_scan
+    from learning.gait import (
+        format_gait,
+        format_step,
+        format_wander,
+        gait_scan,
+        scan_runs,
+        step_scan,
+        wander_scan,
+    )
 
     cfg = build_config(args)
     for mu in args.frictions:
@@ -304,12 +319,18 @@ def cmd_gait(args: argparse.Namespace) -> int:
         if args.wander
         else None
     )
+    step = step_scan(cfg, args.frictions, args.step, jobs=args.jobs) if args.step is not None else None
     if args.json:
-        print(json.dumps({"rows": rows} | ({"wander": wander} if wander is not None else {})))
+        extra = ({"wander": wander} if wander is not None else {}) | (
+            {"step": step} if step is not None else {}
+        )
+        print(json.dumps({"rows": rows} | extra))
     else:
         print(format_gait(rows, cfg.system.model.joint_range_rad))
         if wander is not None:
             print("\n" + format_wander(wander))
+        if step is not None:
+            print("\n" + format_step(step, cfg.learner.gamma))
     return 0
 
 
@@ -457,6 +478,14 @@ def make_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--wander-seconds", type=_finite_float, default=150.0, help="length of each wander run (sim s)"
+    )
+    p.add_argument(
+        "--step",
+        type=_drive_step,
+        default=None,
+        metavar="D",
+        help="also: the answer to a common-drive step from 0.5 to 0.5 + D over 30 s (reward, speed, "
+        'sum tau^2; per friction; JSON key "step"), when a higher drive pays',
     )
     add_config_flags(p)
     p.set_defaults(func=cmd_gait)

@@ -14,6 +14,7 @@ from learning.config import ExperimentConfig
 from learning.gait import (
     GaitRun,
     best_common_drive,
+    drive_step_response,
     gait_checks,
     gait_scan,
     grips_then_slips,
@@ -155,3 +156,41 @@ def test_heading_wander_grows_with_the_exploration_noise():
     assert loud["wander_deg_s"] > 2.0 * max(quiet["wander_deg_s"], 0.5)
     assert loud["largest_turn_deg_s"] >= loud["wander_deg_s"]
     assert wander(0.1) == loud
+
+
+def test_a_higher_drive_costs_torque_at_once_and_pays_in_speed_later():
+    """`snakecpg gait --step`: at friction 1 a common-drive step of +0.1 raises sum tau^2 in its
+    first 0.2 s and the forward speed from about a second on (the body has to accelerate), so the
+    reward's change turns positive later than the torque's; at friction 1 the step pays, steady and
+    discounted (gait scan: best common drive at the band's top)."""
+    r = drive_step_response(ExperimentConfig(), 1.0, 0.1)
+    first, late = r["windows"][0], r["windows"][4]
+    assert (first["from_s"], late["from_s"], late["to_s"]) == (0.0, 2.0, 4.0)
+    assert first["d_sum_tau2"] > 0.1
+    assert late["d_speed_mps"] > 2 * max(first["d_speed_mps"], 0.0) and late["d_speed_mps"] > 0.05
+    assert late["d_reward"] > first["d_reward"]
+    assert r["steady_gain"] > 0 and r["discounted_gain"] > 0
+    assert r["pays_after_s"] is not None and r["pays_after_s"] < 5.0
+    down = drive_step_response(ExperimentConfig(), 1.0, -0.1)
+    assert down["steady_gain"] < 0
+
+
+def test_gait_command_step_flag_adds_the_step_response():
+    out = subprocess.run(
+        [sys.executable, "-m", "server.cli", "gait", "--json", "--frictions", "1.0", "--differences", "0.1"]
+        + ["--common", "0.6", "--seconds", "2", "--settle-s", "1", "--jobs", "1", "--step", "0.1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    step = json.loads(out.stdout.strip().splitlines()[-1])["step"]
+    assert [(s["friction"], s["step"]) for s in step] == [(1.0, 0.1)]
+    assert set(step[0]) >= {"windows", "discounted_gain", "steady_gain", "pays_after_s", "base_reward"}
+    bad = subprocess.run(
+        [sys.executable, "-m", "server.cli", "gait", "--step", "0.5"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bad.returncode == 2 and "--step" in bad.stderr
