@@ -128,6 +128,10 @@ class LearnerConfig:
     """lambda, eqs. (4), (7): trace decay. 0.9 before the friction range; on the stronger gait's probe
     grid (5 frictions x 2 starts x 2 seeds, 800 s) sigma 0.025 with lambda 0.9 steered 13 of 20,
     with 0.7 18 of 20 (README "Making the learner robust", item 6)."""
+    actor_bias_lam: float | None = None
+    """lambda of w3's eligibility trace alone, eq. (7) (None: ``lam``, the paper's one trace). A
+    higher common drive costs torque at once and pays in speed seconds later (``snakecpg gait
+    --step``), which a short trace does not reach."""
     critic_lr: float = 0.05
     """alpha_v, eq. (5)."""
     actor_lr: float = 2e-7
@@ -192,6 +196,7 @@ class LearnerConfig:
         checks = {
             "gamma": 0 <= self.gamma < 1,
             "lam": 0 <= self.lam <= 1,
+            "actor_bias_lam": self.actor_bias_lam is None or 0 <= self.actor_bias_lam <= 1,
             "critic_lr": self.critic_lr >= 0,
             "actor_lr": self.actor_lr >= 0,
             "actor_bias_lr": self.actor_bias_lr >= 0,
@@ -207,7 +212,7 @@ class LearnerConfig:
         }
         for name, ok in checks.items():
             value = getattr(self, name)
-            if not (ok and math.isfinite(value)):
+            if not (ok and (value is None or math.isfinite(value))):
                 raise ValueError(f"{name}: out of range: {value!r}")
         if not (isinstance(self.s1_average_steps, int) and self.s1_average_steps >= 1):
             raise ValueError(f"s1_average_steps: must be an integer >= 1, got {self.s1_average_steps!r}")
@@ -249,6 +254,12 @@ class ActorCritic:
         """Actor weights (w1, w2, w3), starting at ``initial_weights`` (paper: 0)."""
         self.actor_trace = np.zeros(3)
         self._actor_lr = np.array([cfg.actor_lr, cfg.actor_lr, cfg.actor_bias_lr])
+        bias_lam = cfg.lam if cfg.actor_bias_lam is None else cfg.actor_bias_lam
+        self._actor_decay: float | np.ndarray = (
+            cfg.gamma * cfg.lam
+            if cfg.actor_bias_lam is None
+            else cfg.gamma * np.array([cfg.lam, cfg.lam, bias_lam])
+        )
         self._phi = np.zeros(self.basis.size)
         self._value = 0.0
         self._policy_s1 = 0.0
@@ -336,7 +347,7 @@ class ActorCritic:
         g_l, g_r = 0.5 * (g_common + g_diff), 0.5 * (g_common - g_diff)
         x = self._policy_s1
         grad = np.array([g_l * x, g_r * x, g_l + g_r])
-        self.actor_trace *= decay  # eq. (7)
+        self.actor_trace *= self._actor_decay  # eq. (7)
         self.actor_trace += grad
         actor_delta = delta
         if cfg.actor_delta_baseline_steps:

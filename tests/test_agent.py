@@ -235,3 +235,28 @@ def test_speed_basis_off_is_the_papers_critic_and_on_adds_a_normalised_block():
 def test_speed_basis_config_is_checked(bad):
     with pytest.raises(ValueError):
         CriticConfig(**bad)
+
+
+def test_w3_can_have_its_own_trace_decay():
+    """actor_bias_lam: w3's eligibility decays by gamma * actor_bias_lam, w1 and w2's by gamma *
+    lam; None (the default) is the paper's one trace for all three."""
+
+    class Silent:
+        def standard_normal(self, n):
+            return np.zeros(n)
+
+    s = np.array([0.2, 1.0, 10.0, 10.0])
+    for bias_lam, expect in ((None, 0.5), (0.9, 0.9)):
+        cfg = LearnerConfig(lam=0.5, actor_bias_lam=bias_lam)
+        agent = ActorCritic(cfg, np.random.default_rng(1))
+        agent.act(s)
+        agent.learn(0.1, s)
+        first = agent.actor_trace.copy()
+        assert np.all(first != 0)
+        agent.rng = Silent()  # no noise: this step adds nothing to the traces
+        agent.act(s)
+        agent.learn(0.1, s)
+        decay = agent.actor_trace / first
+        assert decay == pytest.approx([cfg.gamma * 0.5, cfg.gamma * 0.5, cfg.gamma * expect])
+    with pytest.raises(ValueError, match="actor_bias_lam"):
+        LearnerConfig(actor_bias_lam=1.5)

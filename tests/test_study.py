@@ -458,8 +458,9 @@ def test_the_commands_are_aliases_of_the_shipped_files():
 
 
 def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_changes_it():
-    """The critic's speed basis came after experiment folders existed: off (its default) it is left
-    out of the digest, so a folder made before it still resumes; on, it is another experiment."""
+    """The critic's speed basis and w3's own trace decay came after experiment folders existed: at
+    their inert defaults they are left out of the digest, so a folder made before them still
+    resumes; set, they make another experiment."""
     from learning.config import identity_dict
 
     doc = identity_dict(ExperimentConfig())
@@ -473,6 +474,8 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     off = steering_study({}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
     assert on.digest() != off.digest() and grid.digest() != on.digest()
     assert identity_dict(on.config(on.runs()[0]))["learner"]["critic"]["speed_centres"] == 7
+    lam = steering_study({"learner": {"actor_bias_lam": 0.95}}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
+    assert lam.digest() not in (off.digest(), on.digest())
 
 
 # ---------------------------------------------------------------------- running locally
