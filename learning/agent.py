@@ -46,7 +46,9 @@ class CriticConfig:
     speed_centres: int = 0
     """Centres of an extra, additive basis over s5, the body's forward speed along the target (the
     links' centroid velocity over the last control interval, m/s): V = grid(s1..s4) + g(s5) + bias.
-    0 leaves it out (the paper's critic, on s1..s4 only)."""
+    0 leaves it out (the paper's critic, on s1..s4 only). A probe of the friction range (with w3's
+    rate 10x): the aligned hold 15 of 15, the steering grid 54 of 60 against 56; not adopted (README
+    "Making the learner robust", item 10)."""
     speed_range_mps: tuple[float, float] = (-1.0, 2.0)
     """s5 range (m/s): the centres are spread evenly over it and s5 is clipped to it."""
 
@@ -131,7 +133,9 @@ class LearnerConfig:
     actor_bias_lam: float | None = None
     """lambda of w3's eligibility trace alone, eq. (7) (None: ``lam``, the paper's one trace). A
     higher common drive costs torque at once and pays in speed seconds later (``snakecpg gait
-    --step``), which a short trace does not reach."""
+    --step``), which a short trace does not reach. With gamma 0.995, w3's rate 2e-6 and 0.98 here
+    w3 climbed the steady landscape in most seeds and the adaptation check rose from 4 to 6 of 10,
+    but no criterion was met that is not met now; not adopted (README robustness, item 10)."""
     critic_lr: float = 0.05
     """alpha_v, eq. (5)."""
     actor_lr: float = 2e-7
