@@ -260,3 +260,27 @@ def test_w3_can_have_its_own_trace_decay():
         assert decay == pytest.approx([cfg.gamma * 0.5, cfg.gamma * 0.5, cfg.gamma * expect])
     with pytest.raises(ValueError, match="actor_bias_lam"):
         LearnerConfig(actor_bias_lam=1.5)
+
+
+def test_a_critic_with_the_speed_basis_tells_fast_from_slow_states():
+    """Two states alike in s1..s4 but for s5, each repeating with its own reward: the critic with
+    the speed basis learns they differ in value (the ordering of the rewards); the paper's critic,
+    blind to s5, cannot tell them apart."""
+    slow, fast = np.array([0.1, 1.0, 10.0, 10.0, 0.2]), np.array([0.1, 1.0, 10.0, 10.0, 1.4])
+
+    def values(speed_centres):
+        cfg = LearnerConfig(actor_lr=0.0, actor_bias_lr=0.0, critic=CriticConfig(speed_centres=speed_centres))
+        agent = ActorCritic(cfg, np.random.default_rng(0))
+        out = {}
+        for _ in range(300):
+            for s, r in ((slow, -0.1), (fast, 0.3)):
+                for _ in range(20):
+                    agent.act(s)
+                    agent.learn(r, s)
+                agent.act(s)
+                out[r] = agent.value
+        return out
+
+    on, off = values(7), values(0)
+    assert on[0.3] - on[-0.1] > 15.0  # the true values differ by 0.4 / (1 - gamma) = 20 (measured 19.3)
+    assert abs(off[0.3] - off[-0.1]) < 2.0  # measured 0.64: one value for both, drifting between them
