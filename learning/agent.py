@@ -136,6 +136,13 @@ class LearnerConfig:
     --step``), which a short trace does not reach. With gamma 0.995, w3's rate 2e-6 and 0.98 here
     w3 climbed the steady landscape in most seeds and the adaptation check rose from 4 to 6 of 10,
     but no criterion was met that is not met now; not adopted (README robustness, item 10)."""
+    steering_gain_max: float = 0.0
+    """Bound on the steering gain w2 - w1 (per unit of the policy's s1, deg): after each eq. (8)
+    step (w1, w2) is projected onto |w2 - w1| <= this, moving both by the same amount so w1 + w2
+    keeps its value (0: no bound, the paper's rule). The snake turns fastest per unit of drive
+    difference at friction 0.4-0.5, so the heading loop oscillates there from a gain of about 0.01,
+    yet the learner's gradient, with a 0.3 s trace, sees only the first correction of a swing and
+    pushed the gain on to 0.01-0.018 in 3 of 12 steering-grid runs (README robustness, item 11)."""
     critic_lr: float = 0.05
     """alpha_v, eq. (5)."""
     actor_lr: float = 2e-7
@@ -201,6 +208,7 @@ class LearnerConfig:
             "gamma": 0 <= self.gamma < 1,
             "lam": 0 <= self.lam <= 1,
             "actor_bias_lam": self.actor_bias_lam is None or 0 <= self.actor_bias_lam <= 1,
+            "steering_gain_max": self.steering_gain_max >= 0,
             "critic_lr": self.critic_lr >= 0,
             "actor_lr": self.actor_lr >= 0,
             "actor_bias_lr": self.actor_bias_lr >= 0,
@@ -324,6 +332,15 @@ class ActorCritic:
         return self._value
 
     # Learning ---------------------------------------------------------------
+    def _bound_steering_gain(self, g_max: float) -> None:
+        """Project (w1, w2) onto |w2 - w1| <= g_max (the nearest such point: w1 + w2 is kept)."""
+        gain = self.weights[1] - self.weights[0]
+        excess = abs(gain) - g_max
+        if excess > 0:
+            shift = math.copysign(0.5 * excess, gain)
+            self.weights[0] += shift
+            self.weights[1] -= shift
+
     def learn(self, reward: float, next_features: np.ndarray, actor_active: bool = True) -> float:
         """Apply eqs. (2)-(8) for the transition s(t) -> s(t+1) with reward r(t); return delta(t).
 
@@ -361,4 +378,6 @@ class ActorCritic:
             self.critic_weights += cfg.critic_lr * delta * self.critic_trace  # eq. (5)
             if actor_active:
                 self.weights += self._actor_lr * actor_delta * self.actor_trace  # eq. (8)
+                if cfg.steering_gain_max:
+                    self._bound_steering_gain(cfg.steering_gain_max)
         return delta

@@ -262,6 +262,38 @@ def test_w3_can_have_its_own_trace_decay():
         LearnerConfig(actor_bias_lam=1.5)
 
 
+def test_steering_gain_bound_projects_w1_w2_and_keeps_their_sum():
+    """steering_gain_max: after eq. (8) (w1, w2) is the nearest point with |w2 - w1| <= the bound;
+    w1 + w2 and w3 are untouched, and a gain inside the bound is left exactly as eq. (8) made it."""
+    s = np.array([0.2, 1.0, 10.0, 10.0])
+    for start, bound in (((-0.01, 0.02, 0.003), 0.007), ((0.02, -0.01, -0.003), 0.007)):
+        free = ActorCritic(LearnerConfig(initial_weights=start, actor_warmup_s=0.0), np.random.default_rng(4))
+        held = ActorCritic(
+            LearnerConfig(initial_weights=start, actor_warmup_s=0.0, steering_gain_max=bound),
+            np.random.default_rng(4),
+        )
+        for agent in (free, held):
+            agent.act(s)
+            agent.learn(0.5, s)
+        w1, w2, w3 = held.weights
+        f1, f2, f3 = free.weights
+        assert abs(w2 - w1) == pytest.approx(bound)
+        assert math.copysign(1, w2 - w1) == math.copysign(1, f2 - f1)
+        assert w1 + w2 == pytest.approx(f1 + f2) and w3 == f3
+    inside = (-0.001, 0.002, 0.0)
+    free = ActorCritic(LearnerConfig(initial_weights=inside), np.random.default_rng(5))
+    held = ActorCritic(
+        LearnerConfig(initial_weights=inside, steering_gain_max=0.007), np.random.default_rng(5)
+    )
+    for _ in range(20):
+        for agent in (free, held):
+            agent.act(s)
+            agent.learn(0.3, s)
+    assert np.array_equal(free.weights, held.weights)
+    with pytest.raises(ValueError, match="steering_gain_max"):
+        LearnerConfig(steering_gain_max=-0.001)
+
+
 def test_a_critic_with_the_speed_basis_tells_fast_from_slow_states():
     """Two states alike in s1..s4 but for s5, each repeating with its own reward: the critic with
     the speed basis learns they differ in value (the ordering of the rewards); the paper's critic,
