@@ -124,31 +124,38 @@ class GaussianGridBasis:
 class LearnerConfig:
     """Hyper-parameters of the actor-critic. Time-step quantities are per control interval."""
 
-    gamma: float = 0.98
-    """gamma, eq. (2): discount per control interval."""
+    gamma: float = 0.995
+    """gamma, eq. (2): discount per control interval (a 20 s horizon). 0.98 (5 s) before: at friction
+    0.1 a higher common drive pays in speed only 4-6 s after its torque, so with 0.98 a +0.1 step was
+    worth -0.80 there though it earns more in steady state (``snakecpg gait --step``; README robustness,
+    item 10)."""
     lam: float = 0.7
     """lambda, eqs. (4), (7): trace decay. 0.9 before the friction range; on the stronger gait's probe
     grid (5 frictions x 2 starts x 2 seeds, 800 s) sigma 0.025 with lambda 0.9 steered 13 of 20,
     with 0.7 18 of 20 (README "Making the learner robust", item 6)."""
-    actor_bias_lam: float | None = None
+    actor_bias_lam: float | None = 0.995
     """lambda of w3's eligibility trace alone, eq. (7) (None: ``lam``, the paper's one trace). A
     higher common drive costs torque at once and pays in speed seconds later (``snakecpg gait
-    --step``), which a short trace does not reach. With gamma 0.995, w3's rate 2e-6 and 0.98 here
-    w3 climbed the steady landscape in most seeds and the adaptation check rose from 4 to 6 of 10,
-    but no criterion was met that is not met now; not adopted (README robustness, item 10)."""
-    steering_gain_max: float = 0.0
+    --step``), which the shared 0.3 s trace does not reach; with 0.995 (about 10 s, with gamma
+    0.995) w3 follows the pay. None before: the adaptation check 4 of 10, 8 of 10 with this (README
+    robustness, item 10)."""
+    steering_gain_max: float = 0.006
     """Bound on the steering gain w2 - w1 (per unit of the policy's s1, deg): after each eq. (8)
     step (w1, w2) is projected onto |w2 - w1| <= this, moving both by the same amount so w1 + w2
     keeps its value (0: no bound, the paper's rule). The snake turns fastest per unit of drive
     difference at friction 0.4-0.5, so the heading loop oscillates there from a gain of about 0.01,
     yet the learner's gradient, with a 0.3 s trace, sees only the first correction of a swing and
-    pushed the gain on to 0.01-0.018 in 3 of 12 steering-grid runs (README robustness, item 11)."""
+    pushed the gain on to 0.01-0.018 in 3 of 12 steering-grid runs at friction 0.5; with the bound
+    12 of 12. Elsewhere the learned gains stay at or below it (at most 0.0069 at friction 0.05, 0.0047
+    at 0.1-2; README robustness, item 11)."""
     critic_lr: float = 0.05
     """alpha_v, eq. (5)."""
     actor_lr: float = 2e-7
     """alpha_pi, eq. (8), for the steering gains w1, w2 (s1 in the policy's units, see s1_scale)."""
-    actor_bias_lr: float = 2e-7
-    """alpha_pi for w3 (the common drive offset); the paper uses one rate for all three."""
+    actor_bias_lr: float = 2e-6
+    """alpha_pi for w3 (the common drive offset); the paper uses one rate for all three. 2e-7 (the
+    steering gains' rate) before: w3 then moved by about 0.001 in 2000 s, 100x less than the paper's
+    (README robustness, item 10)."""
     sigma: float = 0.025
     """sigma, eq. (10): standard deviation of the exploration noise on each drive (fixed). 0.05
     before the friction range: the stronger gait turns up to 7x faster per unit of drive

@@ -120,7 +120,7 @@ def test_basis_is_normalised_and_has_a_bias():
 
 
 def test_critic_learns_the_discounted_value_of_a_constant_reward():
-    cfg = LearnerConfig(actor_lr=0.0, actor_bias_lr=0.0)
+    cfg = LearnerConfig(actor_lr=0.0, actor_bias_lr=0.0, gamma=0.98)  # a 50-step horizon: 3000 steps suffice
     agent = ActorCritic(cfg, np.random.default_rng(0))
     s = np.array([0.0, 1.0, 10.0, 10.0])
     for _ in range(3000):
@@ -141,8 +141,9 @@ def test_frozen_learner_changes_nothing():
 
 def test_actor_follows_the_td_error():
     """A reward equal to the applied left drive teaches the policy to push the left drive to the top
-    of the band (through w1 and/or w3) while the right drive stays below it."""
-    cfg = LearnerConfig(actor_lr=1e-4, actor_bias_lr=1e-4, critic_lr=0.05)
+    of the band (through w1 and/or w3) while the right drive stays below it (eq. (8) alone: no bound
+    on the steering gain)."""
+    cfg = LearnerConfig(actor_lr=1e-4, actor_bias_lr=1e-4, critic_lr=0.05, steering_gain_max=0.0)
     agent = ActorCritic(cfg, np.random.default_rng(3))
     s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
     for _ in range(5000):
@@ -181,7 +182,9 @@ def test_delta_baseline_removes_a_constant_critic_error():
 def test_delta_baseline_is_the_previous_running_mean():
     """The actor's delta is delta minus the running mean *before* this step (so independent of this
     step's noise); the critic's update uses delta itself."""
-    cfg = LearnerConfig(critic_lr=0.0, actor_lr=1.0, actor_bias_lr=1.0, actor_delta_baseline_steps=4.0)
+    cfg = LearnerConfig(
+        critic_lr=0.0, actor_lr=1.0, actor_bias_lr=1.0, actor_delta_baseline_steps=4.0, steering_gain_max=0.0
+    )
     agent = ActorCritic(cfg, np.random.default_rng(0))
     s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
     mean = 0.0
@@ -260,6 +263,23 @@ def test_w3_can_have_its_own_trace_decay():
         assert decay == pytest.approx([cfg.gamma * 0.5, cfg.gamma * 0.5, cfg.gamma * expect])
     with pytest.raises(ValueError, match="actor_bias_lam"):
         LearnerConfig(actor_bias_lam=1.5)
+
+
+def test_w3_lambda_equal_to_the_shared_one_is_the_papers_single_trace_exactly():
+    """configs/first-model.toml writes actor_bias_lam = lam for the paper's one trace (TOML has no
+    None): the weights must come out bit for bit as with None."""
+    s = np.array([0.2, 1.0, 10.0, 10.0])
+    one = ActorCritic(
+        LearnerConfig(lam=0.9, actor_bias_lam=None, actor_warmup_s=0.0), np.random.default_rng(3)
+    )
+    same = ActorCritic(
+        LearnerConfig(lam=0.9, actor_bias_lam=0.9, actor_warmup_s=0.0), np.random.default_rng(3)
+    )
+    for i in range(200):
+        for agent in (one, same):
+            agent.act(s)
+            agent.learn(0.1 * math.sin(i), s)
+    assert np.any(one.weights != 0) and np.array_equal(one.weights, same.weights)
 
 
 def test_steering_gain_bound_projects_w1_w2_and_keeps_their_sum():

@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learning.config import ConfigError, ExperimentConfig, to_dict
+from learning.agent import LearnerConfig
+from learning.config import ConfigError, ExperimentConfig, from_dict, to_dict
 from learning.experiment import run_experiment
 from learning.run_folder import read_events, read_metrics
 from learning.study import (
@@ -458,9 +459,9 @@ def test_the_commands_are_aliases_of_the_shipped_files():
 
 
 def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_changes_it():
-    """The critic's speed basis and w3's own trace decay came after experiment folders existed: at
-    their inert defaults they are left out of the digest, so a folder made before them still
-    resumes; set, they make another experiment."""
+    """The critic's speed basis, w3's own trace decay and the steering gain's bound came after
+    experiment folders existed: at their inert values they are left out of the digest, so a folder
+    made before them still resumes; set, they make another experiment."""
     from learning.config import identity_dict
 
     doc = identity_dict(ExperimentConfig())
@@ -476,6 +477,15 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     assert identity_dict(on.config(on.runs()[0]))["learner"]["critic"]["speed_centres"] == 7
     lam = steering_study({"learner": {"actor_bias_lam": 0.95}}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
     assert lam.digest() not in (off.digest(), on.digest())
+    # The first model's learner (no bound on the gain, the paper's one trace) hashes as it did before
+    # those two fields existed.
+    old = identity_dict(
+        from_dict(ExperimentConfig, {"learner": {"actor_bias_lam": None, "steering_gain_max": 0.0}})
+    )
+    assert "actor_bias_lam" not in old["learner"] and "steering_gain_max" not in old["learner"]
+    assert (
+        identity_dict(ExperimentConfig())["learner"]["steering_gain_max"] == LearnerConfig().steering_gain_max
+    )
 
 
 # ---------------------------------------------------------------------- running locally
