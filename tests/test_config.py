@@ -91,7 +91,7 @@ def test_the_first_models_config_file_loads():
     # as written.
     assert (cfg.learner.actor_delta_baseline_steps, cfg.learner.s1_average_steps) == (0.0, 1)
     assert cfg.learner.reward_off_target_speed is False
-    # Its 2 s horizon, one trace for all three weights (w3's lambda is the shared one), one rate, and
+    # Its 5 s horizon, one trace for all three weights (w3's lambda is the shared one), one rate, and
     # no bound on the steering gain.
     learner = cfg.learner
     assert (learner.gamma, learner.actor_bias_lr, learner.steering_gain_max) == (0.98, learner.actor_lr, 0.0)

@@ -477,12 +477,12 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     assert identity_dict(on.config(on.runs()[0]))["learner"]["critic"]["speed_centres"] == 7
     lam = steering_study({"learner": {"actor_bias_lam": 0.95}}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
     assert lam.digest() not in (off.digest(), on.digest())
-    # The first model's learner (no bound on the gain, the paper's one trace) hashes as it did before
-    # those two fields existed.
-    old = identity_dict(
-        from_dict(ExperimentConfig, {"learner": {"actor_bias_lam": None, "steering_gain_max": 0.0}})
-    )
-    assert "actor_bias_lam" not in old["learner"] and "steering_gain_max" not in old["learner"]
+    # A learner with no bound on the gain and the paper's one trace (None, or w3's lambda equal to
+    # the shared one, as configs/first-model.toml writes it) hashes as it did before those fields.
+    for one_trace in (None, LearnerConfig().lam):
+        learner = {"actor_bias_lam": one_trace, "steering_gain_max": 0.0}
+        old = identity_dict(from_dict(ExperimentConfig, {"learner": learner}))
+        assert "actor_bias_lam" not in old["learner"] and "steering_gain_max" not in old["learner"]
     assert (
         identity_dict(ExperimentConfig())["learner"]["steering_gain_max"] == LearnerConfig().steering_gain_max
     )
