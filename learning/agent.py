@@ -273,12 +273,9 @@ class ActorCritic:
         """Actor weights (w1, w2, w3), starting at ``initial_weights`` (paper: 0)."""
         self.actor_trace = np.zeros(3)
         self._actor_lr = np.array([cfg.actor_lr, cfg.actor_lr, cfg.actor_bias_lr])
-        # Eq. (7)'s decay per weight: one scalar as in the paper, or w3's own (actor_bias_lam).
-        self._actor_decay: float | np.ndarray = (
-            cfg.gamma * cfg.lam
-            if cfg.actor_bias_lam is None
-            else cfg.gamma * np.array([cfg.lam, cfg.lam, cfg.actor_bias_lam])
-        )
+        # Eq. (7)'s decay per weight (w1, w2, w3); w3's lambda is the shared one unless set.
+        bias_lam = cfg.lam if cfg.actor_bias_lam is None else cfg.actor_bias_lam
+        self._actor_decay = cfg.gamma * np.array([cfg.lam, cfg.lam, bias_lam])
         self._phi = np.zeros(self.basis.size)
         self._value = 0.0
         self._policy_s1 = 0.0
