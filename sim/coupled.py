@@ -21,12 +21,17 @@ Sign conventions (see README):
 
 from __future__ import annotations
 
+import ctypes
+import glob
 import math
+import os
 from dataclasses import dataclass, field
 
 import mujoco
 import numba
 import numpy as np
+from llvmlite import binding as llvm_binding
+from numba import types as nb_types
 
 from sim import cpg as cpg_mod
 from sim.model import SnakeModelConfig, build_mjcf
@@ -181,6 +186,102 @@ def _coupled_step(
     acc[ACC_STEPS] += 1.0
 
 
+def _register_native_mj_step() -> bool:
+    """Make MuJoCo's C ``mj_step(const mjModel*, mjData*)`` callable from numba kernels.
+
+    The library the ``mujoco`` package loaded is opened again (the same loaded copy) and its
+    ``mj_step`` registered under that name with LLVM, so a kernel that calls :data:`_MJ_STEP` links
+    against it by name, and numba can still cache the kernel. False where that is not possible (no
+    library file where the package keeps it, or a binding without ``_address``): the control
+    interval is then stepped from Python, with the same results.
+    """
+    folder = os.path.dirname(mujoco.__file__)
+    names = [
+        n
+        for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco*.dll")
+        for n in glob.glob(os.path.join(folder, pattern))
+    ]
+    if not names or not hasattr(mujoco.MjData, "_address"):
+        return False
+    try:
+        lib = ctypes.CDLL(sorted(names)[0])
+        llvm_binding.add_symbol("mj_step", ctypes.cast(lib.mj_step, ctypes.c_void_p).value)
+    except (OSError, AttributeError):
+        return False
+    return True
+
+
+NATIVE_MJ_STEP = _register_native_mj_step()
+"""Whether :class:`CoupledSystem` steps a whole control interval in one numba call (see above)."""
+_MJ_STEP = nb_types.ExternalFunction("mj_step", nb_types.void(nb_types.uintp, nb_types.uintp))
+
+
+@numba.njit(cache=True, nogil=True)
+def _interval_native(
+    n_steps: int,
+    model_address: int,
+    data_address: int,
+    state: np.ndarray,
+    u: np.ndarray,
+    csum: np.ndarray,
+    drive_left: float,
+    drive_right: float,
+    decay_d: np.ndarray,
+    decay_a: np.ndarray,
+    inv_count: np.ndarray,
+    extra_drive: np.ndarray,
+    reach: int,
+    substeps: int,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    joint_qadr: np.ndarray,
+    joint_dadr: np.ndarray,
+    joint_segment: np.ndarray,
+    gains: np.ndarray,
+    ctrl: np.ndarray,
+    torque: np.ndarray,
+    acc: np.ndarray,
+    target_cos: float,
+    target_sin: float,
+    yaw_qadr: int,
+    yaw_dadr: int,
+    head_half_m: float,
+) -> None:
+    """A whole control interval: ``n_steps`` times :func:`_coupled_step` then MuJoCo's ``mj_step``,
+    the very loop :meth:`CoupledSystem.advance` runs from Python, without a Python call per physics
+    step (they cost about a tenth of the training loop). ``qpos``, ``qvel`` and ``ctrl`` are views
+    into the ``mjData`` at ``data_address``, so mj_step's writes are what the next step reads."""
+    for _ in range(n_steps):
+        _coupled_step(
+            state,
+            u,
+            csum,
+            drive_left,
+            drive_right,
+            decay_d,
+            decay_a,
+            inv_count,
+            extra_drive,
+            reach,
+            substeps,
+            qpos,
+            qvel,
+            joint_qadr,
+            joint_dadr,
+            joint_segment,
+            gains,
+            ctrl,
+            torque,
+            acc,
+            target_cos,
+            target_sin,
+            yaw_qadr,
+            yaw_dadr,
+            head_half_m,
+        )
+        _MJ_STEP(model_address, data_address)
+
+
 @dataclass
 class IntervalResult:
     """What happened during one control interval (means over its physics steps)."""
@@ -264,6 +365,9 @@ class CoupledSystem:
         self._qpos = self.data.qpos
         self._qvel = self.data.qvel
         self._ctrl = self.data.ctrl
+        self.native_loop = NATIVE_MJ_STEP
+        """Step each control interval in one numba call (True where MuJoCo's C library could be
+        linked), else from Python; both give the same results bit for bit (tests/test_coupled.py)."""
         self.cpg_state = cpg_mod.new_state(c.cpg)
         self._warm_state = self._warm_up_cpg()
         self.set_target_heading(0.0)
@@ -335,6 +439,47 @@ class CoupledSystem:
         acc[:] = 0.0
         p = self._cpg_params
         m, d = self.model, self.data
+        if self.native_loop:
+            _interval_native(
+                self.cfg.steps_per_control,
+                m._address,
+                d._address,
+                self.cpg_state,
+                self._u,
+                self._csum,
+                u_ln,
+                u_rn,
+                p.decay_d,
+                p.decay_a,
+                p.inv_count,
+                p.extra_drive,
+                p.reach,
+                self.cfg.cpg_substeps,
+                self._qpos,
+                self._qvel,
+                self.joint_qadr,
+                self.joint_dadr,
+                self.joint_segment,
+                self._gains,
+                self._ctrl,
+                self.torque,
+                acc,
+                self._target_cos,
+                self._target_sin,
+                self.root_yaw_qadr,
+                self.root_yaw_dadr,
+                self._head_half_m,
+            )
+        else:
+            self._advance_python(u_ln, u_rn)
+        return self._finish_interval()
+
+    def _advance_python(self, u_ln: float, u_rn: float) -> None:
+        """The control interval stepped from Python, one kernel and one ``mj_step`` call per physics
+        step (where :data:`NATIVE_MJ_STEP` is false; the same arithmetic as the native loop)."""
+        acc = self._acc
+        p = self._cpg_params
+        m, d = self.model, self.data
         step = mujoco.mj_step
         kernel = _coupled_step
         args_state = self.cpg_state
@@ -367,6 +512,10 @@ class CoupledSystem:
                 self._head_half_m,
             )
             step(m, d)
+
+    def _finish_interval(self) -> IntervalResult:
+        """Close the interval: advance the clock, average its accumulators, check for faults."""
+        acc = self._acc
         self.time_s += self.cfg.control_interval_s
         n = acc[ACC_STEPS]
         result = IntervalResult(

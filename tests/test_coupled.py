@@ -144,13 +144,16 @@ def test_timestep_matches_a_fine_reference():
     assert turn == pytest.approx(turn_ref, rel=0.25)
 
 
+@pytest.mark.parametrize("native", [True, False], ids=["native-loop", "python-loop"])
 @pytest.mark.parametrize("bad_gain", [float("nan"), 1e6, 1e12])
-def test_numerical_faults_are_detected_within_one_control_step(bad_gain):
+def test_numerical_faults_are_detected_within_one_control_step(bad_gain, native):
     """A NaN torque, a diverging state (MuJoCo would reset it) or an absurd torque (MuJoCo would
-    zero it) all raise NumericalFault in the control step where they happen."""
+    zero it) all raise NumericalFault in the control step where they happen, whichever loop steps
+    the interval."""
     from sim.coupled import NumericalFault
 
     s = CoupledSystem()
+    s.native_loop = native
     for _ in range(5):
         s.advance(0.5, 0.5)
     s._gains[0] = bad_gain  # fault injection: the muscle law's K_m
@@ -200,3 +203,42 @@ def test_off_target_speed_is_lateral_toward_the_target_and_whole_away_from_it(ta
     else:
         assert along.mean() < -0.5
         assert np.all(off >= np.abs(along) - 1e-12) and np.all(off <= np.abs(along) + across + 1e-12)
+
+
+def test_the_native_interval_loop_is_the_python_loop_bit_for_bit():
+    """advance() steps a control interval in one numba call that calls MuJoCo's C mj_step; stepped
+    from Python instead (one kernel and one mj_step call per physics step), every state variable and
+    every interval result is the same to the last bit: drives that vary, a turn, a friction change."""
+    from sim.coupled import NATIVE_MJ_STEP
+
+    assert NATIVE_MJ_STEP, "MuJoCo's C library could not be linked: the fast loop is not in use"
+    traces = []
+    for native in (True, False):
+        s = CoupledSystem()
+        assert s.native_loop is True
+        s.native_loop = native
+        s.reset(heading_rad=0.4, target_heading_rad=0.1)
+        rng = np.random.default_rng(3)
+        rows = []
+        for k in range(60):
+            if k == 30:
+                s.set_friction(0.1)
+            r = s.advance(*(0.5 + 0.1 * rng.standard_normal(2)))
+            rows.append(
+                np.concatenate(
+                    [
+                        s.data.qpos,
+                        s.data.qvel,
+                        s.data.ctrl,
+                        s.cpg_state.ravel(),
+                        s.motoneurons().ravel(),
+                        s.torque,
+                        [r.head_velocity_along_mps, r.head_speed_across_abs_mps, r.torque_sq_sum],
+                        [r.head_speed_off_target_mps, s.time_s, s.data.time],
+                    ]
+                )
+            )
+        traces.append(np.array(rows))
+    assert np.isfinite(traces[0]).all()
+    assert np.ptp(traces[0][:, 0]) > 0.05  # the snake really moved
+    assert traces[0].tobytes() == traces[1].tobytes()
