@@ -148,6 +148,15 @@ class LearnerConfig:
     pushed the gain on to 0.01-0.018 in 3 of 12 steering-grid runs at friction 0.5; with the bound
     12 of 12. Elsewhere the learned gains stay at or below it (at most 0.0069 at friction 0.05, 0.0047
     at 0.1-2; README robustness, item 11)."""
+    steering_gain_min: float | None = 0.0
+    """Lower end of that bound on w2 - w1 (per deg; None: minus ``steering_gain_max``, the symmetric
+    bound, bit for bit); only with a bound (``steering_gain_max`` > 0). 0 is a sign prior: the gait
+    scan measures that more left drive turns left at every friction (``snakecpg gait``, tested), so a
+    gain of the other sign only ever steers away, and with one the heading 180 deg off the target is
+    a stable state whose reward is flat (cos e - 1): at friction 0.05 a snake that drifted 140 deg
+    off in its first 80 s, while its gain was still about 0, learned a wrong-sign gain there and
+    stayed facing away (steering grid: 10 of 12 at friction 0.05 with None, 12 of 12 with 0; README
+    robustness, item 12). The learner still learns the gain's size from 0."""
     critic_lr: float = 0.05
     """alpha_v, eq. (5)."""
     actor_lr: float = 2e-7
@@ -216,6 +225,9 @@ class LearnerConfig:
             "lam": 0 <= self.lam <= 1,
             "actor_bias_lam": self.actor_bias_lam is None or 0 <= self.actor_bias_lam <= 1,
             "steering_gain_max": self.steering_gain_max >= 0,
+            "steering_gain_min": self.steering_gain_min is None
+            or self.steering_gain_max == 0
+            or self.steering_gain_min <= self.steering_gain_max,
             "critic_lr": self.critic_lr >= 0,
             "actor_lr": self.actor_lr >= 0,
             "actor_bias_lr": self.actor_bias_lr >= 0,
@@ -337,11 +349,13 @@ class ActorCritic:
 
     # Learning ---------------------------------------------------------------
     def _bound_steering_gain(self, g_max: float) -> None:
-        """Project (w1, w2) onto |w2 - w1| <= g_max (the nearest such point: w1 + w2 is kept)."""
+        """Project (w1, w2) onto ``steering_gain_min`` <= w2 - w1 <= g_max, the nearest such point:
+        both move by the same amount, so w1 + w2 is kept."""
         gain = self.weights[1] - self.weights[0]
-        excess = abs(gain) - g_max
-        if excess > 0:
-            shift = math.copysign(0.5 * excess, gain)
+        g_min = -g_max if self.cfg.steering_gain_min is None else self.cfg.steering_gain_min
+        bounded = min(max(gain, g_min), g_max)
+        if bounded != gain:
+            shift = 0.5 * (gain - bounded)
             self.weights[0] += shift
             self.weights[1] -= shift
 

@@ -305,16 +305,24 @@ def identity_dict(cfg: ExperimentConfig) -> dict[str, Any]:
     every experiment folder made before it into "another version" of its experiment. Today: the
     critic's speed basis while it is off (``learner.critic.speed_centres`` 0 and its range) and w3's
     own trace decay while it is the shared one (``learner.actor_bias_lam`` None, or equal to
-    ``learner.lam``, which gives the same runs bit for bit), and the steering gain's bound while
-    there is none (``learner.steering_gain_max`` 0)."""
+    ``learner.lam``, which gives the same runs bit for bit), the steering gain's bound while
+    there is none (``learner.steering_gain_max`` 0), and its lower end while that is inert (no bound)
+    or the symmetric one (``learner.steering_gain_min`` None or minus the bound, bit for bit the
+    same)."""
     doc = to_dict(cfg)
     critic = doc["learner"]["critic"]
     if critic["speed_centres"] == 0:
         del critic["speed_centres"], critic["speed_range_mps"]
     if doc["learner"]["actor_bias_lam"] in (None, doc["learner"]["lam"]):
         del doc["learner"]["actor_bias_lam"]
-    if doc["learner"]["steering_gain_max"] == 0:
-        del doc["learner"]["steering_gain_max"]
+    learner = doc["learner"]
+    if learner["steering_gain_max"] == 0 or learner["steering_gain_min"] in (
+        None,
+        -learner["steering_gain_max"],
+    ):
+        del learner["steering_gain_min"]
+    if learner["steering_gain_max"] == 0:
+        del learner["steering_gain_max"]
     return doc
 
 

@@ -283,13 +283,19 @@ def test_w3_lambda_equal_to_the_shared_one_is_the_papers_single_trace_exactly():
 
 
 def test_steering_gain_bound_projects_w1_w2_and_keeps_their_sum():
-    """steering_gain_max: after eq. (8) (w1, w2) is the nearest point with |w2 - w1| <= the bound;
-    w1 + w2 and w3 are untouched, and a gain inside the bound is left exactly as eq. (8) made it."""
+    """steering_gain_max with the symmetric lower end (steering_gain_min None): after eq. (8)
+    (w1, w2) is the nearest point with |w2 - w1| <= the bound; w1 + w2 and w3 are untouched, and a
+    gain inside the bound is left exactly as eq. (8) made it."""
     s = np.array([0.2, 1.0, 10.0, 10.0])
     for start, bound in (((-0.01, 0.02, 0.003), 0.007), ((0.02, -0.01, -0.003), 0.007)):
-        free = ActorCritic(LearnerConfig(initial_weights=start, actor_warmup_s=0.0), np.random.default_rng(4))
+        free = ActorCritic(
+            LearnerConfig(initial_weights=start, actor_warmup_s=0.0, steering_gain_max=0.0),
+            np.random.default_rng(4),
+        )
         held = ActorCritic(
-            LearnerConfig(initial_weights=start, actor_warmup_s=0.0, steering_gain_max=bound),
+            LearnerConfig(
+                initial_weights=start, actor_warmup_s=0.0, steering_gain_max=bound, steering_gain_min=None
+            ),
             np.random.default_rng(4),
         )
         for agent in (free, held):
@@ -301,7 +307,7 @@ def test_steering_gain_bound_projects_w1_w2_and_keeps_their_sum():
         assert math.copysign(1, w2 - w1) == math.copysign(1, f2 - f1)
         assert w1 + w2 == pytest.approx(f1 + f2) and w3 == f3
     inside = (-0.001, 0.002, 0.0)
-    free = ActorCritic(LearnerConfig(initial_weights=inside), np.random.default_rng(5))
+    free = ActorCritic(LearnerConfig(initial_weights=inside, steering_gain_max=0.0), np.random.default_rng(5))
     held = ActorCritic(
         LearnerConfig(initial_weights=inside, steering_gain_max=0.007), np.random.default_rng(5)
     )
@@ -312,6 +318,39 @@ def test_steering_gain_bound_projects_w1_w2_and_keeps_their_sum():
     assert np.array_equal(free.weights, held.weights)
     with pytest.raises(ValueError, match="steering_gain_max"):
         LearnerConfig(steering_gain_max=-0.001)
+
+
+def test_the_steering_gains_sign_prior_stops_a_wrong_sign_gain_at_zero():
+    """steering_gain_min 0 (the default): a step of eq. (8) that would give w2 - w1 the wrong sign
+    ends at gain 0, with w1 + w2 and w3 as eq. (8) made them; a right-sign gain is still capped at
+    steering_gain_max; None is the symmetric bound, bit for bit the same as minus the bound; and a
+    lower end above the upper one is rejected."""
+    s = np.array([0.2, 1.0, 10.0, 10.0])
+
+    def one_step(start, **bound):
+        agent = ActorCritic(
+            LearnerConfig(initial_weights=start, actor_warmup_s=0.0, **bound), np.random.default_rng(4)
+        )
+        agent.act(s)
+        agent.learn(0.5, s)
+        return agent.weights
+
+    wrong = (0.002, -0.001, 0.003)
+    f1, f2, f3 = one_step(wrong, steering_gain_max=0.0)
+    assert f2 - f1 < 0  # unbounded, the step keeps the wrong sign
+    w1, w2, w3 = one_step(wrong)
+    assert LearnerConfig().steering_gain_min == 0.0
+    assert w2 - w1 == pytest.approx(0.0, abs=1e-15)
+    assert w1 + w2 == pytest.approx(f1 + f2) and w3 == f3
+    w1, w2, _ = one_step((-0.01, 0.02, 0.0))
+    assert w2 - w1 == pytest.approx(LearnerConfig().steering_gain_max)
+    for start in (wrong, (-0.01, 0.02, 0.0), (0.02, -0.01, 0.0)):
+        symmetric = one_step(start, steering_gain_min=None)
+        assert np.array_equal(
+            symmetric, one_step(start, steering_gain_min=-LearnerConfig().steering_gain_max)
+        )
+    with pytest.raises(ValueError, match="steering_gain_min"):
+        LearnerConfig(steering_gain_max=0.006, steering_gain_min=0.007)
 
 
 def test_a_critic_with_the_speed_basis_tells_fast_from_slow_states():

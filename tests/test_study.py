@@ -486,6 +486,15 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     assert (
         identity_dict(ExperimentConfig())["learner"]["steering_gain_max"] == LearnerConfig().steering_gain_max
     )
+    # The bound's lower end: hashed at 0 (the sign prior), left out where it is the symmetric one
+    # (None or minus the bound: the runs before the field, bit for bit) or where there is no bound.
+    assert identity_dict(ExperimentConfig())["learner"]["steering_gain_min"] == 0.0
+    g_max = LearnerConfig().steering_gain_max
+    for learner in ({"steering_gain_min": None}, {"steering_gain_min": -g_max}, {"steering_gain_max": 0.0}):
+        assert (
+            "steering_gain_min"
+            not in identity_dict(from_dict(ExperimentConfig, {"learner": learner}))["learner"]
+        )
 
 
 # ---------------------------------------------------------------------- running locally
