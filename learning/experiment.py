@@ -266,8 +266,9 @@ class Trainer:
         the link positions and the body heading they came from, so a step reads the bodies once."""
         s = self.system
         self._links = s.link_positions()
+        self._centroid = self._links.mean(axis=0)
         if previous_centroid is not None:
-            self._centroid_velocity = (self._links.mean(axis=0) - previous_centroid) / self.dt_s
+            self._centroid_velocity = (self._centroid - previous_centroid) / self.dt_s
         self._heading = feat.body_heading(self._links)
         s3, s4 = feat.motoneuron_sums(s.motoneurons())
         target = s.target_heading_rad
@@ -289,7 +290,7 @@ class Trainer:
         agent = self.agent
         try:
             u_l, u_r = agent.act(self._features)
-            previous_centroid = self._links.mean(axis=0)
+            previous_centroid = self._centroid
             result = self.system.advance(u_l, u_r)
             learner = self.cfg.learner
             r = feat.interval_reward(result, learner.torque_cost, learner.reward_off_target_speed)
@@ -307,7 +308,7 @@ class Trainer:
         self.step_index += 1
         self._features = next_features
         s = self.system
-        centroid = self._links.mean(axis=0)
+        centroid = self._centroid
         rec = StepRecord(
             t_s=self.sim_time_s,
             friction=s.friction,

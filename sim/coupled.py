@@ -365,6 +365,9 @@ class CoupledSystem:
         self._qpos = self.data.qpos
         self._qvel = self.data.qvel
         self._ctrl = self.data.ctrl
+        self._warning_numbers = self.data.warning.number
+        """View of MjData's warning counters (its memory, like qpos's, is fixed)."""
+        self._guarded_warnings = np.array([int(index) for _, index in _GUARDED_WARNINGS])
         self.native_loop = NATIVE_MJ_STEP
         """Step each control interval in one numba call (True where MuJoCo's C library could be
         linked), else from Python; both give the same results bit for bit (tests/test_coupled.py)."""
@@ -400,7 +403,7 @@ class CoupledSystem:
         """Put the snake at the origin, straight and at rest, its head pointing along ``heading_rad``
         (counter-clockwise from +x), with the CPG in its warmed-up rhythm (paper Sec. 4.1)."""
         mujoco.mj_resetData(self.model, self.data)
-        self._warning_counts = {index: 0 for _, index in _GUARDED_WARNINGS}
+        self._warning_seen = np.zeros(len(_GUARDED_WARNINGS), dtype=self._warning_numbers.dtype)
         self._qpos[self.root_yaw_qadr] = heading_rad
         self.cpg_state[...] = self._warm_state
         if target_heading_rad is not None:
@@ -515,20 +518,22 @@ class CoupledSystem:
 
     def _finish_interval(self) -> IntervalResult:
         """Close the interval: advance the clock, average its accumulators, check for faults."""
-        acc = self._acc
+        acc = self._acc.tolist()  # Python floats: the same doubles, cheaper to read one by one
         self.time_s += self.cfg.control_interval_s
         n = acc[ACC_STEPS]
         result = IntervalResult(
             acc[ACC_HEAD_VX] / n, acc[ACC_HEAD_ABS_VY] / n, acc[ACC_TAU_SQ] / n, acc[ACC_HEAD_OFF] / n
         )
-        if not (np.isfinite(acc[:ACC_STEPS]).all() and np.isfinite(self._qpos[:3]).all()):
+        if not (
+            all(map(math.isfinite, acc[:ACC_STEPS])) and all(map(math.isfinite, self._qpos[:3].tolist()))
+        ):
             raise NumericalFault(f"non-finite state at t = {self.time_s:.3f} s")
-        warnings = self.data.warning
-        for name, index in _GUARDED_WARNINGS:
-            count = int(warnings[index].number)
-            if count != self._warning_counts[index]:
-                self._warning_counts[index] = count
-                raise NumericalFault(f"MuJoCo reported a {name} at t = {self.time_s:.3f} s")
+        counts = self._warning_numbers[self._guarded_warnings]
+        if (counts != self._warning_seen).any():
+            for (name, _), count, seen in zip(_GUARDED_WARNINGS, counts, self._warning_seen, strict=True):
+                if count != seen:
+                    self._warning_seen[:] = counts
+                    raise NumericalFault(f"MuJoCo reported a {name} at t = {self.time_s:.3f} s")
         return result
 
     # ------------------------------------------------------------ observations
