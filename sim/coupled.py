@@ -217,68 +217,14 @@ _MJ_STEP = nb_types.ExternalFunction("mj_step", nb_types.void(nb_types.uintp, nb
 
 
 @numba.njit(cache=True, nogil=True)
-def _interval_native(
-    n_steps: int,
-    model_address: int,
-    data_address: int,
-    state: np.ndarray,
-    u: np.ndarray,
-    csum: np.ndarray,
-    drive_left: float,
-    drive_right: float,
-    decay_d: np.ndarray,
-    decay_a: np.ndarray,
-    inv_count: np.ndarray,
-    extra_drive: np.ndarray,
-    reach: int,
-    substeps: int,
-    qpos: np.ndarray,
-    qvel: np.ndarray,
-    joint_qadr: np.ndarray,
-    joint_dadr: np.ndarray,
-    joint_segment: np.ndarray,
-    gains: np.ndarray,
-    ctrl: np.ndarray,
-    torque: np.ndarray,
-    acc: np.ndarray,
-    target_cos: float,
-    target_sin: float,
-    yaw_qadr: int,
-    yaw_dadr: int,
-    head_half_m: float,
-) -> None:
-    """A whole control interval: ``n_steps`` times :func:`_coupled_step` then MuJoCo's ``mj_step``,
-    the very loop :meth:`CoupledSystem.advance` runs from Python, without a Python call per physics
-    step (they cost about a tenth of the training loop). ``qpos``, ``qvel`` and ``ctrl`` are views
-    into the ``mjData`` at ``data_address``, so mj_step's writes are what the next step reads."""
+def _interval_native(n_steps: int, model_address: int, data_address: int, *step_args) -> None:
+    """A whole control interval: ``n_steps`` times :func:`_coupled_step` (on ``step_args``, its
+    arguments) then MuJoCo's ``mj_step``, the very loop :meth:`CoupledSystem.advance` runs from Python
+    otherwise, without two Python calls per physics step (about a tenth of the training loop's time).
+    The ``qpos``, ``qvel`` and ``ctrl`` among ``step_args`` are views into the ``mjData`` at
+    ``data_address``, so mj_step's writes are what the next step reads."""
     for _ in range(n_steps):
-        _coupled_step(
-            state,
-            u,
-            csum,
-            drive_left,
-            drive_right,
-            decay_d,
-            decay_a,
-            inv_count,
-            extra_drive,
-            reach,
-            substeps,
-            qpos,
-            qvel,
-            joint_qadr,
-            joint_dadr,
-            joint_segment,
-            gains,
-            ctrl,
-            torque,
-            acc,
-            target_cos,
-            target_sin,
-            yaw_qadr,
-            yaw_dadr,
-            head_half_m,
-        )
+        _coupled_step(*step_args)
         _MJ_STEP(model_address, data_address)
 
 
@@ -441,80 +387,43 @@ class CoupledSystem:
         acc = self._acc
         acc[:] = 0.0
         p = self._cpg_params
+        step_args = (
+            self.cpg_state,
+            self._u,
+            self._csum,
+            u_ln,
+            u_rn,
+            p.decay_d,
+            p.decay_a,
+            p.inv_count,
+            p.extra_drive,
+            p.reach,
+            self.cfg.cpg_substeps,
+            self._qpos,
+            self._qvel,
+            self.joint_qadr,
+            self.joint_dadr,
+            self.joint_segment,
+            self._gains,
+            self._ctrl,
+            self.torque,
+            acc,
+            self._target_cos,
+            self._target_sin,
+            self.root_yaw_qadr,
+            self.root_yaw_dadr,
+            self._head_half_m,
+        )
         m, d = self.model, self.data
         if self.native_loop:
-            _interval_native(
-                self.cfg.steps_per_control,
-                m._address,
-                d._address,
-                self.cpg_state,
-                self._u,
-                self._csum,
-                u_ln,
-                u_rn,
-                p.decay_d,
-                p.decay_a,
-                p.inv_count,
-                p.extra_drive,
-                p.reach,
-                self.cfg.cpg_substeps,
-                self._qpos,
-                self._qvel,
-                self.joint_qadr,
-                self.joint_dadr,
-                self.joint_segment,
-                self._gains,
-                self._ctrl,
-                self.torque,
-                acc,
-                self._target_cos,
-                self._target_sin,
-                self.root_yaw_qadr,
-                self.root_yaw_dadr,
-                self._head_half_m,
-            )
+            _interval_native(self.cfg.steps_per_control, m._address, d._address, *step_args)
         else:
-            self._advance_python(u_ln, u_rn)
+            # The same loop from Python (where MuJoCo's C library could not be linked).
+            step = mujoco.mj_step
+            for _ in range(self.cfg.steps_per_control):
+                _coupled_step(*step_args)
+                step(m, d)
         return self._finish_interval()
-
-    def _advance_python(self, u_ln: float, u_rn: float) -> None:
-        """The control interval stepped from Python, one kernel and one ``mj_step`` call per physics
-        step (where :data:`NATIVE_MJ_STEP` is false; the same arithmetic as the native loop)."""
-        acc = self._acc
-        p = self._cpg_params
-        m, d = self.model, self.data
-        step = mujoco.mj_step
-        kernel = _coupled_step
-        args_state = self.cpg_state
-        for _ in range(self.cfg.steps_per_control):
-            kernel(
-                args_state,
-                self._u,
-                self._csum,
-                u_ln,
-                u_rn,
-                p.decay_d,
-                p.decay_a,
-                p.inv_count,
-                p.extra_drive,
-                p.reach,
-                self.cfg.cpg_substeps,
-                self._qpos,
-                self._qvel,
-                self.joint_qadr,
-                self.joint_dadr,
-                self.joint_segment,
-                self._gains,
-                self._ctrl,
-                self.torque,
-                acc,
-                self._target_cos,
-                self._target_sin,
-                self.root_yaw_qadr,
-                self.root_yaw_dadr,
-                self._head_half_m,
-            )
-            step(m, d)
 
     def _finish_interval(self) -> IntervalResult:
         """Close the interval: advance the clock, average its accumulators, check for faults."""
