@@ -348,10 +348,11 @@ class ActorCritic:
         return self._value
 
     # Learning ---------------------------------------------------------------
-    def _bound_steering_gain(self, g_max: float) -> None:
-        """Project (w1, w2) onto ``steering_gain_min`` <= w2 - w1 <= g_max, the nearest such point:
-        both move by the same amount, so w1 + w2 is kept."""
+    def _bound_steering_gain(self) -> None:
+        """Project (w1, w2) onto ``steering_gain_min`` <= w2 - w1 <= ``steering_gain_max``, the nearest
+        such point: both move by the same amount, so w1 + w2 is kept."""
         gain = self.weights[1] - self.weights[0]
+        g_max = self.cfg.steering_gain_max
         g_min = -g_max if self.cfg.steering_gain_min is None else self.cfg.steering_gain_min
         bounded = min(max(gain, g_min), g_max)
         if bounded != gain:
@@ -397,5 +398,5 @@ class ActorCritic:
             if actor_active:
                 self.weights += self._actor_lr * actor_delta * self.actor_trace  # eq. (8)
                 if cfg.steering_gain_max:
-                    self._bound_steering_gain(cfg.steering_gain_max)
+                    self._bound_steering_gain()
         return delta

@@ -220,7 +220,7 @@ _MJ_STEP = nb_types.ExternalFunction("mj_step", nb_types.void(nb_types.uintp, nb
 def _interval_native(n_steps: int, model_address: int, data_address: int, *step_args) -> None:
     """A whole control interval: ``n_steps`` times :func:`_coupled_step` (on ``step_args``, its
     arguments) then MuJoCo's ``mj_step``, the very loop :meth:`CoupledSystem.advance` runs from Python
-    otherwise, without two Python calls per physics step (about a tenth of the training loop's time).
+    otherwise, without two Python calls per physics step (5-7 % of the training loop's time).
     The ``qpos``, ``qvel`` and ``ctrl`` among ``step_args`` are views into the ``mjData`` at
     ``data_address``, so mj_step's writes are what the next step reads."""
     for _ in range(n_steps):
