@@ -310,12 +310,12 @@ def identity_dict(cfg: ExperimentConfig) -> dict[str, Any]:
     or the symmetric one (``learner.steering_gain_min`` None or minus the bound, bit for bit the
     same)."""
     doc = to_dict(cfg)
-    critic = doc["learner"]["critic"]
+    learner = doc["learner"]
+    critic = learner["critic"]
     if critic["speed_centres"] == 0:
         del critic["speed_centres"], critic["speed_range_mps"]
-    if doc["learner"]["actor_bias_lam"] in (None, doc["learner"]["lam"]):
-        del doc["learner"]["actor_bias_lam"]
-    learner = doc["learner"]
+    if learner["actor_bias_lam"] in (None, learner["lam"]):
+        del learner["actor_bias_lam"]
     if learner["steering_gain_max"] == 0 or learner["steering_gain_min"] in (
         None,
         -learner["steering_gain_max"],
