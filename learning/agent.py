@@ -140,14 +140,14 @@ class LearnerConfig:
     0.995) w3 follows the pay. None before: the adaptation check 4 of 10, 8 of 10 with this (README
     robustness, item 10)."""
     steering_gain_max: float = 0.006
-    """Bound on the steering gain w2 - w1 (per unit of the policy's s1, deg): after each eq. (8)
-    step (w1, w2) is projected onto |w2 - w1| <= this, moving both by the same amount so w1 + w2
-    keeps its value (0: no bound, the paper's rule). The snake turns fastest per unit of drive
-    difference at friction 0.4-0.5, so the heading loop oscillates there from a gain of about 0.01,
-    yet the learner's gradient, with a 0.3 s trace, sees only the first correction of a swing and
-    pushed the gain on to 0.01-0.018 in 3 of 12 steering-grid runs at friction 0.5; with the bound
-    12 of 12. Elsewhere the learned gains stay at or below it (at most 0.0069 at friction 0.05, 0.0047
-    at 0.1-2; README robustness, item 11)."""
+    """Upper end of the bound on the steering gain w2 - w1 (per unit of the policy's s1, deg): after
+    each eq. (8) step (w1, w2) is projected onto ``steering_gain_min`` <= w2 - w1 <= this, moving
+    both by the same amount so w1 + w2 keeps its value (0: no bound at either end, the paper's rule).
+    The snake turns fastest per unit of drive difference at friction 0.4-0.5, so the heading loop
+    oscillates there from a gain of about 0.01, yet the learner's gradient, with a 0.3 s trace, sees
+    only the first correction of a swing and pushed the gain on to 0.01-0.018 in 3 of 12
+    steering-grid runs at friction 0.5; with the bound 12 of 12. Elsewhere the learned gains stay
+    at or below it (at most 0.0069 at friction 0.05, 0.0047 at 0.1-2; README robustness, item 11)."""
     steering_gain_min: float | None = 0.0
     """Lower end of that bound on w2 - w1 (per deg; None: minus ``steering_gain_max``, the symmetric
     bound, bit for bit); only with a bound (``steering_gain_max`` > 0). 0 is a sign prior: the gait
