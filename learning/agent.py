@@ -199,6 +199,16 @@ class LearnerConfig:
     it a critic that has not yet learned the reward's level (or, after a friction change, its new
     one) makes delta one-signed, and eq. (8) random-walks the steering gains by about +-0.004 in
     20 s, enough to give them the wrong sign (README "Making the learner robust", item 8)."""
+    actor_bias_delta_baseline_steps: float | None = 1000.0
+    """Time constant (control intervals) of w3's own running mean of delta in eq. (8), like
+    ``actor_delta_baseline_steps`` (None: w3 shares that one, bit for bit; 0: none for w3). w3's
+    trace decays by gamma * ``actor_bias_lam`` = 0.99 per step (about 10 s), and a baseline that
+    forgets faster than the trace cancels most of w3's gradient: it is built from the very deltas
+    that the noise still in the trace has raised or lowered, so it subtracts sum_j b_j (0.99)^j of
+    the signal, where b_j are its weights, 84 % with the shared 20 steps and 9 % with 1000 (100 s).
+    With the shared one w3 drifted by +0.006 on average in 2000 s at friction 0.1, where a higher
+    common drive pays (``snakecpg gait``), against a seed-to-seed spread of 0.02: the adaptation
+    check 6 of 10 (README robustness, item 13)."""
     torque_cost: float = 0.25
     """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s; the paper writes 1 with torques in
     units it does not give). With c = 1 and these muscle gains the energy term (0.47 at friction 1)
@@ -239,6 +249,8 @@ class LearnerConfig:
             "actor_warmup_s": self.actor_warmup_s >= 0,
             "actor_delta_baseline_steps": self.actor_delta_baseline_steps == 0
             or self.actor_delta_baseline_steps >= 1,
+            "actor_bias_delta_baseline_steps": self.actor_bias_delta_baseline_steps in (None, 0)
+            or self.actor_bias_delta_baseline_steps >= 1,
             "torque_cost": self.torque_cost >= 0,
         }
         for name, ok in checks.items():
@@ -296,6 +308,7 @@ class ActorCritic:
         self._common_bounded = False
         self._noise = np.zeros(2)
         self._delta_mean = 0.0
+        self._bias_delta_mean = 0.0
         self._s1_sin = np.zeros(cfg.s1_average_steps)
         self._s1_cos = np.zeros(cfg.s1_average_steps)
         self._s1_seen = 0
@@ -393,6 +406,13 @@ class ActorCritic:
         if cfg.actor_delta_baseline_steps:
             actor_delta = delta - self._delta_mean
             self._delta_mean += (delta - self._delta_mean) / cfg.actor_delta_baseline_steps
+        bias_steps = cfg.actor_bias_delta_baseline_steps
+        if bias_steps is not None:
+            # w3's own baseline (see the field): the steering gains keep the shared delta.
+            bias_delta = delta - self._bias_delta_mean if bias_steps else delta
+            if bias_steps:
+                self._bias_delta_mean += (delta - self._bias_delta_mean) / bias_steps
+            actor_delta = np.array([actor_delta, actor_delta, bias_delta])
         if cfg.learning:
             self.critic_weights += cfg.critic_lr * delta * self.critic_trace  # eq. (5)
             if actor_active:

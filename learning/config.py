@@ -316,6 +316,8 @@ def identity_dict(cfg: ExperimentConfig) -> dict[str, Any]:
         del critic["speed_centres"], critic["speed_range_mps"]
     if learner["actor_bias_lam"] in (None, learner["lam"]):
         del learner["actor_bias_lam"]
+    if learner["actor_bias_delta_baseline_steps"] in (None, learner["actor_delta_baseline_steps"]):
+        del learner["actor_bias_delta_baseline_steps"]
     if learner["steering_gain_max"] == 0 or learner["steering_gain_min"] in (
         None,
         -learner["steering_gain_max"],
