@@ -316,8 +316,12 @@ def identity_dict(cfg: ExperimentConfig) -> dict[str, Any]:
         del critic["speed_centres"], critic["speed_range_mps"]
     if learner["actor_bias_lam"] in (None, learner["lam"]):
         del learner["actor_bias_lam"]
-    if learner["actor_bias_delta_baseline_steps"] in (None, learner["actor_delta_baseline_steps"]):
+    if learner["actor_bias_delta_baseline_steps"] is None or (
+        learner["actor_bias_delta_baseline_steps"] == learner["actor_delta_baseline_steps"] == 0
+    ):
         del learner["actor_bias_delta_baseline_steps"]
+    if not learner["common_drive_projection"]:
+        del learner["common_drive_projection"]
     if learner["steering_gain_max"] == 0 or learner["steering_gain_min"] in (
         None,
         -learner["steering_gain_max"],

@@ -158,7 +158,11 @@ def _constant_delta_weights(baseline_steps: float, n: int = 2000) -> np.ndarray:
     """Actor weights after n steps whose TD error is a constant 1 (a critic that never learns and
     a reward of 1 every step): any movement is the noise's random walk scaled by delta."""
     cfg = LearnerConfig(
-        critic_lr=0.0, actor_lr=1e-6, actor_bias_lr=1e-6, actor_delta_baseline_steps=baseline_steps
+        critic_lr=0.0,
+        actor_lr=1e-6,
+        actor_bias_lr=1e-6,
+        actor_delta_baseline_steps=baseline_steps,
+        actor_bias_delta_baseline_steps=None,
     )
     agent = ActorCritic(cfg, np.random.default_rng(3))
     s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
@@ -183,17 +187,82 @@ def test_delta_baseline_is_the_previous_running_mean():
     """The actor's delta is delta minus the running mean *before* this step (so independent of this
     step's noise); the critic's update uses delta itself."""
     cfg = LearnerConfig(
-        critic_lr=0.0, actor_lr=1.0, actor_bias_lr=1.0, actor_delta_baseline_steps=4.0, steering_gain_max=0.0
+        critic_lr=0.0,
+        actor_lr=1.0,
+        actor_bias_lr=1.0,
+        actor_delta_baseline_steps=4.0,
+        actor_bias_delta_baseline_steps=10.0,
+        steering_gain_max=0.0,
     )
     agent = ActorCritic(cfg, np.random.default_rng(0))
     s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
-    mean = 0.0
+    mean = bias_mean = 0.0
     for r in (2.0, -1.0, 0.5, 3.0):
         before = agent.weights.copy()
         agent.act(s)
         delta = agent.learn(r, s)
-        assert agent.weights - before == pytest.approx((delta - mean) * agent.actor_trace)
+        expected = np.array([delta - mean, delta - mean, delta - bias_mean]) * agent.actor_trace
+        assert agent.weights - before == pytest.approx(expected)
         mean += (delta - mean) / 4.0
+        bias_mean += (delta - bias_mean) / 10.0
+
+
+def _weights_after(cfg: LearnerConfig, n: int = 500) -> np.ndarray:
+    agent = ActorCritic(cfg, np.random.default_rng(5))
+    s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
+    for i in range(n):
+        agent.act(s)
+        agent.learn(math.sin(0.1 * i) + 0.3, s)
+    return agent.weights.copy()
+
+
+def test_w3s_own_baseline_none_or_equal_to_the_shared_one_is_the_shared_one_bit_for_bit():
+    """None (w3 shares the baseline) and an own baseline with the shared time constant give the same
+    weights to the last bit; so does 0 for both (no baseline). A different own one changes only w3."""
+    base = {"critic_lr": 0.01, "actor_lr": 1e-5, "actor_bias_lr": 1e-5, "steering_gain_max": 0.0}
+    shared = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=None))
+    same = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=20.0))
+    assert shared.tobytes() == same.tobytes()
+    off = _weights_after(
+        LearnerConfig(**base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=0.0)
+    )
+    off_shared = _weights_after(
+        LearnerConfig(**base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=None)
+    )
+    assert off.tobytes() == off_shared.tobytes()
+    own = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=1000.0))
+    assert own[:2].tobytes() == shared[:2].tobytes() and own[2] != shared[2]
+
+
+def _delayed_pay_w3(seed: int, bias_steps: float | None, n: int = 20000) -> float:
+    """w3 after n steps where the reward is the common exploration noise of the 30 steps before
+    (a higher drive pays 0.1-3 s later, as the speed on a slippery floor does) and the critic is
+    off (V = 0, so delta = r): the true gradient on w3 is positive."""
+    cfg = LearnerConfig(
+        critic_lr=0.0, actor_lr=0.0, actor_bias_lr=1e-8, actor_bias_delta_baseline_steps=bias_steps
+    )
+    agent = ActorCritic(cfg, np.random.default_rng(seed))
+    s = np.array([0.0, 1.0, 10.0, 10.0])
+    past = np.zeros(30)
+    for i in range(n):
+        agent.act(s)
+        past[i % 30] = agent._noise.sum()  # this step's common noise pays from the next step on
+        agent.learn(float(past.sum() - past[i % 30]) / (29 * cfg.sigma), s)
+    return float(agent.weights[2])
+
+
+def test_a_slow_baseline_lets_a_delayed_pay_reach_w3():
+    """w3's trace spans about 100 steps; a baseline that forgets within 20 is built from deltas that
+    the noise still in the trace has moved, so it cancels most of a delayed pay: the field's
+    docstring estimates 84 % with the shared 20 steps and 9 % with 1000. Measured over seeds 0-4
+    (w3 after 20000 steps): no baseline 0.0131-0.0151, w3's own 1000 steps 0.0120-0.0139, the shared
+    20 steps 0.0020-0.0024, so 5.5-6.1x less than with its own."""
+    none = _delayed_pay_w3(0, 0.0)
+    own = _delayed_pay_w3(0, 1000.0)
+    shared = _delayed_pay_w3(0, None)
+    assert none > 0.0
+    assert own > 0.75 * none
+    assert own > 3.0 * abs(shared)
 
 
 def test_policy_s1_is_a_circular_mean():

@@ -459,9 +459,9 @@ def test_the_commands_are_aliases_of_the_shipped_files():
 
 
 def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_changes_it():
-    """The critic's speed basis, w3's own trace decay and the steering gain's bound came after
-    experiment folders existed: at their inert values they are left out of the digest, so a folder
-    made before them still resumes; set, they make another experiment."""
+    """The critic's speed basis, w3's own trace decay and delta baseline and the steering gain's
+    bound came after experiment folders existed: at their inert values they are left out of the
+    digest, so a folder made before them still resumes; set, they make another experiment."""
     from learning.config import identity_dict
 
     doc = identity_dict(ExperimentConfig())
@@ -493,6 +493,19 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     for learner in ({"steering_gain_min": None}, {"steering_gain_min": -g_max}, {"steering_gain_max": 0.0}):
         assert (
             "steering_gain_min"
+            not in identity_dict(from_dict(ExperimentConfig, {"learner": learner}))["learner"]
+        )
+    # w3's own delta baseline: hashed at its default, left out where it is the shared one (None, or
+    # the same time constant: bit for bit the same runs, as configs/first-model.toml writes it).
+    assert identity_dict(ExperimentConfig())["learner"]["actor_bias_delta_baseline_steps"] == 1000.0
+    shared = LearnerConfig().actor_delta_baseline_steps
+    for learner in (
+        {"actor_bias_delta_baseline_steps": None},
+        {"actor_bias_delta_baseline_steps": shared},
+        {"actor_delta_baseline_steps": 0.0, "actor_bias_delta_baseline_steps": 0.0},
+    ):
+        assert (
+            "actor_bias_delta_baseline_steps"
             not in identity_dict(from_dict(ExperimentConfig, {"learner": learner}))["learner"]
         )
 
