@@ -154,7 +154,7 @@ def test_actor_follows_the_td_error():
     assert left - right > 0.1
 
 
-def _constant_delta_weights(baseline_steps: float, n: int = 2000) -> np.ndarray:
+def _constant_delta_weights(baseline_steps: float, n: int = 8000) -> np.ndarray:
     """Actor weights after n steps whose TD error is a constant 1 (a critic that never learns and
     a reward of 1 every step): any movement is the noise's random walk scaled by delta."""
     cfg = LearnerConfig(
@@ -193,10 +193,12 @@ def test_delta_baseline_is_the_previous_running_mean():
         actor_delta_baseline_steps=4.0,
         actor_bias_delta_baseline_steps=10.0,
         steering_gain_max=0.0,
+        common_drive_projection=False,  # steps of this size would be clipped to the band
     )
     agent = ActorCritic(cfg, np.random.default_rng(0))
     s = np.array([math.radians(10.0), 1.0, 10.0, 10.0])
     mean = bias_mean = 0.0
+    seen = 1
     for r in (2.0, -1.0, 0.5, 3.0):
         before = agent.weights.copy()
         agent.act(s)
@@ -204,7 +206,8 @@ def test_delta_baseline_is_the_previous_running_mean():
         expected = np.array([delta - mean, delta - mean, delta - bias_mean]) * agent.actor_trace
         assert agent.weights - before == pytest.approx(expected)
         mean += (delta - mean) / 4.0
-        bias_mean += (delta - bias_mean) / 10.0
+        bias_mean += (delta - bias_mean) / min(seen, 10.0)  # w3's starts as the plain mean
+        seen += 1
 
 
 def _weights_after(cfg: LearnerConfig, n: int = 500) -> np.ndarray:
@@ -216,13 +219,10 @@ def _weights_after(cfg: LearnerConfig, n: int = 500) -> np.ndarray:
     return agent.weights.copy()
 
 
-def test_w3s_own_baseline_none_or_equal_to_the_shared_one_is_the_shared_one_bit_for_bit():
-    """None (w3 shares the baseline) and an own baseline with the shared time constant give the same
-    weights to the last bit; so does 0 for both (no baseline). A different own one changes only w3."""
-    base = {"critic_lr": 0.01, "actor_lr": 1e-5, "actor_bias_lr": 1e-5, "steering_gain_max": 0.0}
-    shared = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=None))
-    same = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=20.0))
-    assert shared.tobytes() == same.tobytes()
+def test_w3s_own_baseline_changes_only_w3_and_none_for_both_is_the_papers_rule_bit_for_bit():
+    """0 for both baselines (the paper's rule, as configs/first-model.toml writes it) gives the same
+    weights to the last bit as 0 with w3 sharing it (None); an own baseline changes only w3."""
+    base = {"critic_lr": 0.01, "actor_lr": 1e-7, "actor_bias_lr": 1e-7, "steering_gain_max": 0.0}
     off = _weights_after(
         LearnerConfig(**base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=0.0)
     )
@@ -230,8 +230,46 @@ def test_w3s_own_baseline_none_or_equal_to_the_shared_one_is_the_shared_one_bit_
         LearnerConfig(**base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=None)
     )
     assert off.tobytes() == off_shared.tobytes()
-    own = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=1000.0))
+    shared = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=None))
+    own = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=200.0))
     assert own[:2].tobytes() == shared[:2].tobytes() and own[2] != shared[2]
+
+
+def _w3_path(projection: bool, w3_start: float, reward_sign: float, n: int = 5000) -> np.ndarray:
+    """w3 over n steps from ``w3_start``, with a reward that pays a lower (reward_sign -1) or a
+    higher (+1) common drive at once, and the critic off."""
+    cfg = LearnerConfig(
+        critic_lr=0.0,
+        actor_lr=0.0,
+        actor_bias_lr=3e-5,
+        actor_bias_lam=0.0,  # an immediate pay needs no trace: a clean climb
+        actor_warmup_s=0.0,
+        initial_weights=(0.0, 0.0, w3_start),
+        common_drive_projection=projection,
+    )
+    agent = ActorCritic(cfg, np.random.default_rng(2))
+    s = np.array([0.0, 1.0, 10.0, 10.0])
+    path = []
+    for _ in range(n):
+        u_l, u_r = agent.act(s)
+        agent.learn(reward_sign * (u_l + u_r), s)
+        path.append(agent.weights[2])
+    return np.array(path)
+
+
+def test_w3_is_projected_onto_the_band_and_comes_back_from_its_edge():
+    """With the projection (the default) w3 never leaves [drive_min, drive_max] - drive_offset, pushed
+    outward it sits at the edge, and when the floor then pays a lower drive it comes back down; the
+    exact zero gradient (False) leaves a w3 past the edge there for good."""
+    cfg = LearnerConfig()
+    lo, hi = cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset
+    up = _w3_path(True, 0.0, +1.0)
+    assert up.max() <= hi and up.min() >= lo
+    assert up[-1000:].min() > hi - 0.01  # sits at the edge (the noise nudges it off and back)
+    down = _w3_path(True, hi, -1.0)
+    assert down.min() >= lo and down[-1] < lo + 0.05  # came back across the whole band
+    stuck = _w3_path(False, hi + 0.05, -1.0)
+    assert (stuck == hi + 0.05).all()
 
 
 def _delayed_pay_w3(seed: int, bias_steps: float | None, n: int = 20000) -> float:
@@ -253,16 +291,16 @@ def _delayed_pay_w3(seed: int, bias_steps: float | None, n: int = 20000) -> floa
 
 def test_a_slow_baseline_lets_a_delayed_pay_reach_w3():
     """w3's trace spans about 100 steps; a baseline that forgets within 20 is built from deltas that
-    the noise still in the trace has moved, so it cancels most of a delayed pay: the field's
-    docstring estimates 84 % with the shared 20 steps and 9 % with 1000. Measured over seeds 0-4
-    (w3 after 20000 steps): no baseline 0.0131-0.0151, w3's own 1000 steps 0.0120-0.0139, the shared
-    20 steps 0.0020-0.0024, so 5.5-6.1x less than with its own."""
+    the noise still in the trace has moved, so it cancels most of a delayed pay. The field's
+    docstring estimates the share it cancels as sum_j b_j (0.99)^j: 84 % with the shared 20 steps,
+    33 % with w3's own 200. Measured (w3 after 20000 steps, seeds 0-4): no baseline 0.0131-0.0151,
+    own 200 steps 0.65-0.70 of that, the shared 20 steps 0.0020-0.0024 (3.9-4.5x less than own)."""
     none = _delayed_pay_w3(0, 0.0)
-    own = _delayed_pay_w3(0, 1000.0)
+    own = _delayed_pay_w3(0, 200.0)
     shared = _delayed_pay_w3(0, None)
     assert none > 0.0
-    assert own > 0.75 * none
-    assert own > 3.0 * abs(shared)
+    assert 0.55 < own / none < 0.8  # the estimate: 0.67
+    assert own > 3.0 * abs(shared)  # the estimate: 0.67 / 0.16 = 4.2
 
 
 def test_policy_s1_is_a_circular_mean():

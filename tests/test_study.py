@@ -495,19 +495,22 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
             "steering_gain_min"
             not in identity_dict(from_dict(ExperimentConfig, {"learner": learner}))["learner"]
         )
-    # w3's own delta baseline: hashed at its default, left out where it is the shared one (None, or
-    # the same time constant: bit for bit the same runs, as configs/first-model.toml writes it).
-    assert identity_dict(ExperimentConfig())["learner"]["actor_bias_delta_baseline_steps"] == 1000.0
-    shared = LearnerConfig().actor_delta_baseline_steps
+    # w3's own delta baseline: hashed at its default, left out where it is the shared one (None) or
+    # where neither has one (0 and 0, as configs/first-model.toml writes it): the same runs bit for
+    # bit. Its projection onto the drive band: hashed when on, left out when off (the rule before).
+    own = LearnerConfig().actor_bias_delta_baseline_steps
+    assert identity_dict(ExperimentConfig())["learner"]["actor_bias_delta_baseline_steps"] == own
     for learner in (
         {"actor_bias_delta_baseline_steps": None},
-        {"actor_bias_delta_baseline_steps": shared},
         {"actor_delta_baseline_steps": 0.0, "actor_bias_delta_baseline_steps": 0.0},
     ):
         assert (
             "actor_bias_delta_baseline_steps"
             not in identity_dict(from_dict(ExperimentConfig, {"learner": learner}))["learner"]
         )
+    assert identity_dict(ExperimentConfig())["learner"]["common_drive_projection"] is True
+    off = identity_dict(from_dict(ExperimentConfig, {"learner": {"common_drive_projection": False}}))
+    assert "common_drive_projection" not in off["learner"]
 
 
 # ---------------------------------------------------------------------- running locally
