@@ -266,7 +266,7 @@ class Trainer:
         the link positions and the body heading they came from, so a step reads the bodies once."""
         s = self.system
         self._links = s.link_positions()
-        self._centroid = self._links.mean(axis=0)
+        self._centroid = self._links.sum(axis=0) / len(self._links)  # mean(axis=0), bit for bit
         if previous_centroid is not None:
             self._centroid_velocity = (self._centroid - previous_centroid) / self.dt_s
         self._heading = feat.body_heading(self._links)
