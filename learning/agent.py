@@ -210,26 +210,28 @@ class LearnerConfig:
     it a critic that has not yet learned the reward's level (or, after a friction change, its new
     one) makes delta one-signed, and eq. (8) random-walks the steering gains by about +-0.004 in
     20 s, enough to give them the wrong sign (README "Making the learner robust", item 8)."""
-    actor_bias_delta_baseline_steps: float | None = 200.0
-    """Time constant (control intervals) of w3's own running mean of delta in eq. (8), like
-    ``actor_delta_baseline_steps`` but its gain is 1 / min(steps seen, this), so it starts as the
-    plain mean (None: w3 shares that one, bit for bit; 0: none for w3). w3's trace decays by
-    gamma * ``actor_bias_lam`` = 0.99 per step (about 10 s), and a baseline that forgets faster than
-    the trace cancels most of w3's gradient: it is built from the very deltas that the noise still
-    in the trace has raised or lowered, so it subtracts sum_j b_j (0.99)^j of the signal, where b_j
-    are its weights: 84 % with the shared 20 steps, 33 % with 200 (20 s), 9 % with 1000 (a test
-    measures it). With the shared one w3 drifted by +0.006 on average in 2000 s at friction 0.1,
-    where a higher common drive pays (``snakecpg gait``), against a seed-to-seed spread of 0.02: the
-    adaptation check 6 of 10. 1000 let the critic's slowly falling level (delta +0.6 at 20 s, +0.1
-    at 150 s) walk w3 to the band's edge within 100 s (README robustness, item 13)."""
-    common_drive_projection: bool = True
-    """How w3 meets the drive band (see :func:`bound_drive`). True: w3's eligibility is the common
-    noise's even while the common drive is shifted into the band, and after each eq. (8) step w3 is
-    projected onto [``drive_min``, ``drive_max``] minus ``drive_offset``, so it cannot run off and
-    can come back. False (before): the exact, zero gradient while shifted, so a w3 that has run past
-    the band's edge stays there for good (a probe with a faster w3: 2 of 4 seeds parked at the edge
-    by 100 s, one at drive 0.36 for the rest of the run). The steering gains keep the zero common
-    gradient either way (README robustness, item 13)."""
+    actor_bias_delta_baseline_steps: float | None = None
+    """Time constant (control intervals) of a running mean of delta for w3 alone, like
+    ``actor_delta_baseline_steps`` but with gain 1 / min(steps seen, this), so it starts as the
+    plain mean (None: w3 shares that one, the default, bit for bit as before the field; 0: none for
+    w3). Measured, not adopted (README robustness, item 13): w3's trace decays by gamma *
+    ``actor_bias_lam`` = 0.99 per step (about 10 s), and a baseline that forgets faster than the
+    trace cancels most of w3's gradient, for it is built from the very deltas that the noise still
+    in the trace has raised or lowered: it removes sum_j b_j (0.99)^j of the signal (b_j its
+    weights), 84 % with the shared 20 steps, 33 % with 200, 17 % with 500 (a test measures it).
+    A slower one lets w3 follow its gradient 4-5x faster, but also the slow swings of delta: with
+    500, w3 crossed the whole drive band within 200 s at friction 1 in 3 of 10 seeds, and the
+    adaptation check scored 7 of 10 (6 with the shared one); with 1000 (no start-up mean) the
+    critic's slowly falling level walked w3 to the band's edge within 100 s."""
+    common_drive_projection: bool = False
+    """How w3 meets the drive band (see :func:`bound_drive`). False (the default): the exact, zero
+    gradient of the common part while the common drive is shifted into the band, so a w3 that has
+    run past the band's edge stays there. True: w3's eligibility is the common noise's even while
+    shifted, and after each eq. (8) step w3 is projected onto [``drive_min``, ``drive_max``] minus
+    ``drive_offset``, so it cannot run off and can come back (tested). The default w3 stays well
+    inside (at most 0.053 against 0.15 in the paper's runs); with the faster w3 of
+    ``actor_bias_delta_baseline_steps`` it did, and parked there without this (README robustness,
+    item 13). The steering gains keep the zero common gradient either way."""
     torque_cost: float = 0.25
     """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s; the paper writes 1 with torques in
     units it does not give). With c = 1 and these muscle gains the energy term (0.47 at friction 1)
@@ -417,13 +419,14 @@ class ActorCritic:
         # (u - u-bar) / sigma^2, times d u-bar / dw = (s1, 0, 1) for the left drive, (0, s1, 1) for the
         # right. The bound on the mean is passed straight through (see learn()).
         g_l, g_r = self._noise / (cfg.sigma * cfg.sigma)
-        g_w3 = g_l + g_r
-        g_common = 0.0 if self._common_bounded else g_w3
-        if not cfg.common_drive_projection:
-            g_w3 = g_common
+        g_noise = g_l + g_r
+        g_common = 0.0 if self._common_bounded else g_noise
         g_diff = g_l - g_r
         g_l, g_r = 0.5 * (g_common + g_diff), 0.5 * (g_common - g_diff)
         x = self._policy_s1
+        # w3's: the exact one (g_l + g_r as recombined, bit for bit the rule before the projection),
+        # or with the projection the common noise's, shifted or not.
+        g_w3 = g_noise if cfg.common_drive_projection else g_l + g_r
         grad = np.array([g_l * x, g_r * x, g_w3])
         self.actor_trace *= self._actor_decay  # eq. (7)
         self.actor_trace += grad

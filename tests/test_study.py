@@ -495,22 +495,19 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
             "steering_gain_min"
             not in identity_dict(from_dict(ExperimentConfig, {"learner": learner}))["learner"]
         )
-    # w3's own delta baseline: hashed at its default, left out where it is the shared one (None) or
-    # where neither has one (0 and 0, as configs/first-model.toml writes it): the same runs bit for
-    # bit. Its projection onto the drive band: hashed when on, left out when off (the rule before).
-    own = LearnerConfig().actor_bias_delta_baseline_steps
-    assert identity_dict(ExperimentConfig())["learner"]["actor_bias_delta_baseline_steps"] == own
-    for learner in (
-        {"actor_bias_delta_baseline_steps": None},
-        {"actor_delta_baseline_steps": 0.0, "actor_bias_delta_baseline_steps": 0.0},
-    ):
-        assert (
-            "actor_bias_delta_baseline_steps"
-            not in identity_dict(from_dict(ExperimentConfig, {"learner": learner}))["learner"]
-        )
-    assert identity_dict(ExperimentConfig())["learner"]["common_drive_projection"] is True
-    off = identity_dict(from_dict(ExperimentConfig, {"learner": {"common_drive_projection": False}}))
-    assert "common_drive_projection" not in off["learner"]
+    # w3's own delta baseline and its band projection (probes, off by default): left out while
+    # inert (None; 0 where the shared one is 0 too, the same runs bit for bit; projection off),
+    # hashed when set.
+    doc = identity_dict(ExperimentConfig())["learner"]
+    assert "actor_bias_delta_baseline_steps" not in doc and "common_drive_projection" not in doc
+    both_off = {"actor_delta_baseline_steps": 0.0, "actor_bias_delta_baseline_steps": 0.0}
+    assert (
+        "actor_bias_delta_baseline_steps"
+        not in (identity_dict(from_dict(ExperimentConfig, {"learner": both_off}))["learner"])
+    )
+    probe = {"actor_bias_delta_baseline_steps": 500.0, "common_drive_projection": True}
+    doc = identity_dict(from_dict(ExperimentConfig, {"learner": probe}))["learner"]
+    assert doc["actor_bias_delta_baseline_steps"] == 500.0 and doc["common_drive_projection"] is True
 
 
 # ---------------------------------------------------------------------- running locally
