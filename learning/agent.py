@@ -96,7 +96,6 @@ class GaussianGridBasis:
         if self._uniform:
             self._centre_rows = np.array(self._centres)
             self._inv_width_rows = np.array(self._inv_width)[:, None]
-        self._grid_shape = (n1, *(n for n, _ in specs))
         self.grid_size = n1 * int(np.prod([n for n, _ in specs]))
         lo, hi = cfg.speed_range_mps
         self._speed_centres = np.linspace(lo, hi, cfg.speed_centres) if cfg.speed_centres else None
@@ -220,7 +219,7 @@ class LearnerConfig:
     in the trace has raised or lowered: it removes sum_j b_j (0.99)^j of the signal (b_j its
     weights), 84 % with the shared 20 steps, 33 % with 200, 17 % with 500 (a test measures it).
     A slower one lets w3 follow its gradient 4-5x faster, but also the slow swings of delta: with
-    500, w3 crossed the whole drive band within 200 s at friction 1 in 3 of 10 seeds, and the
+    500, w3 crossed most of the drive band within 200 s at friction 1 in 3 of 10 seeds, and the
     adaptation check scored 7 of 10 (6 with the shared one); with 1000 (no start-up mean) the
     critic's slowly falling level walked w3 to the band's edge within 100 s."""
     common_drive_projection: bool = False
@@ -405,7 +404,8 @@ class ActorCritic:
         the drive *difference* is passed straight through (its exact gradient is zero when
         saturated, which left a wrong-sign policy stuck for good in probes: the snake parked
         pointing backwards), while the *common* part gets its exact, zero gradient (else w3 would run
-        off without bound while the drive sits at the band's edge).
+        off without bound while the drive sits at the band's edge). With ``common_drive_projection``
+        w3 gets the common noise's gradient even then and is projected onto the band instead.
         """
         cfg = self.cfg
         self._next_features = next_features
