@@ -220,8 +220,8 @@ def _weights_after(cfg: LearnerConfig, n: int = 500) -> np.ndarray:
 
 
 def test_w3s_own_baseline_changes_only_w3_and_none_for_both_is_the_papers_rule_bit_for_bit():
-    """0 for both baselines (the paper's rule, as configs/first-model.toml writes it) gives the same
-    weights to the last bit as 0 with w3 sharing it (None); an own baseline changes only w3."""
+    """0 for both baselines (the paper's rule) gives the same weights to the last bit as 0 with w3
+    sharing it (None, the default); an own baseline changes only w3."""
     base = {"critic_lr": 0.01, "actor_lr": 1e-7, "actor_bias_lr": 1e-7, "steering_gain_max": 0.0}
     off = _weights_after(
         LearnerConfig(**base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=0.0)
@@ -258,9 +258,9 @@ def _w3_path(projection: bool, w3_start: float, reward_sign: float, n: int = 500
 
 
 def test_w3_is_projected_onto_the_band_and_comes_back_from_its_edge():
-    """With the projection (the default) w3 never leaves [drive_min, drive_max] - drive_offset, pushed
+    """With the projection (opt-in) w3 never leaves [drive_min, drive_max] - drive_offset, pushed
     outward it sits at the edge, and when the floor then pays a lower drive it comes back down; the
-    exact zero gradient (False) leaves a w3 past the edge there for good."""
+    exact zero gradient (False, the default) leaves a w3 past the edge there for good."""
     cfg = LearnerConfig()
     lo, hi = cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset
     up = _w3_path(True, 0.0, +1.0)
