@@ -221,7 +221,7 @@ class LearnerConfig:
     A slower one lets w3 follow its gradient 4-5x faster, but also the slow swings of delta: with
     500, w3 crossed most of the drive band within 200 s at friction 1 in 3 of 10 seeds, and the
     adaptation check scored 7 of 10 (6 with the shared one); with 1000 (no start-up mean) the
-    critic's slowly falling level walked w3 to the band's edge within 100 s."""
+    critic's slowly falling level walked w3 to the band's edge within 100-300 s."""
     common_drive_projection: bool = False
     """How w3 meets the drive band (see :func:`bound_drive`). False (the default): the exact, zero
     gradient of the common part while the common drive is shifted into the band, so a w3 that has
