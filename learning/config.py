@@ -22,6 +22,7 @@ import math
 import tomllib
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
@@ -299,36 +300,40 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return dataclasses.asdict(cfg)
 
 
+_INERT_LEARNER_FIELDS: dict[str, Callable[[dict[str, Any]], bool]] = {
+    # w3's own trace decay while it is the shared one (the same runs bit for bit)
+    "actor_bias_lam": lambda le: le["actor_bias_lam"] in (None, le["lam"]),
+    # w3's own delta baseline while it shares the steering gains' (None), or neither has one
+    "actor_bias_delta_baseline_steps": lambda le: (
+        le["actor_bias_delta_baseline_steps"] is None
+        or le["actor_bias_delta_baseline_steps"] == le["actor_delta_baseline_steps"] == 0
+    ),
+    # w3's projection onto the drive band while off (the exact zero gradient, as before)
+    "common_drive_projection": lambda le: not le["common_drive_projection"],
+    # the steering gain's lower end without a bound, or at the symmetric one (bit for bit the same)
+    "steering_gain_min": lambda le: (
+        le["steering_gain_max"] == 0 or le["steering_gain_min"] in (None, -le["steering_gain_max"])
+    ),
+    # the steering gain's bound while there is none
+    "steering_gain_max": lambda le: le["steering_gain_max"] == 0,
+}
+"""Learner fields added after runs existed, each with the test for its inert value (read on the
+untouched config, so one field's test may read another that is left out too)."""
+
+
 def identity_dict(cfg: ExperimentConfig) -> dict[str, Any]:
     """:func:`to_dict` less the fields that were added after runs existed and that change nothing at
     their inert value: what an experiment's digest hashes, so adding such a field does not turn
-    every experiment folder made before it into "another version" of its experiment. Today: the
-    critic's speed basis while it is off (``learner.critic.speed_centres`` 0 and its range) and w3's
-    own trace decay while it is the shared one (``learner.actor_bias_lam`` None, or equal to
-    ``learner.lam``, which gives the same runs bit for bit), the steering gain's bound while
-    there is none (``learner.steering_gain_max`` 0), and its lower end while that is inert (no bound)
-    or the symmetric one (``learner.steering_gain_min`` None or minus the bound, bit for bit the
-    same)."""
+    every experiment folder made before it into "another version" of its experiment. Those are the
+    critic's speed basis while it is off (``learner.critic.speed_centres`` 0, and its range) and the
+    learner fields of :data:`_INERT_LEARNER_FIELDS` at their inert values."""
     doc = to_dict(cfg)
     learner = doc["learner"]
     critic = learner["critic"]
     if critic["speed_centres"] == 0:
         del critic["speed_centres"], critic["speed_range_mps"]
-    if learner["actor_bias_lam"] in (None, learner["lam"]):
-        del learner["actor_bias_lam"]
-    if learner["actor_bias_delta_baseline_steps"] is None or (
-        learner["actor_bias_delta_baseline_steps"] == learner["actor_delta_baseline_steps"] == 0
-    ):
-        del learner["actor_bias_delta_baseline_steps"]
-    if not learner["common_drive_projection"]:
-        del learner["common_drive_projection"]
-    if learner["steering_gain_max"] == 0 or learner["steering_gain_min"] in (
-        None,
-        -learner["steering_gain_max"],
-    ):
-        del learner["steering_gain_min"]
-    if learner["steering_gain_max"] == 0:
-        del learner["steering_gain_max"]
+    for name in [name for name, inert in _INERT_LEARNER_FIELDS.items() if inert(learner)]:
+        del learner[name]
     return doc
 
 
