@@ -90,12 +90,6 @@ class GaussianGridBasis:
         self._inv_width = [
             1.0 / (cfg.width * ((hi - lo) / (n - 1) if n > 1 else (hi - lo))) for n, (lo, hi) in specs
         ]
-        # With equal centre counts for s2..s4 (the default) their Gaussians are one (3, n) array:
-        # one exp for all three (the same numbers, bit for bit, as three).
-        self._uniform = len({n for n, _ in specs}) == 1
-        if self._uniform:
-            self._centre_rows = np.array(self._centres)
-            self._inv_width_rows = np.array(self._inv_width)[:, None]
         self.grid_size = n1 * int(np.prod([n for n, _ in specs]))
         lo, hi = cfg.speed_range_mps
         self._speed_centres = np.linspace(lo, hi, cfg.speed_centres) if cfg.speed_centres else None
@@ -112,13 +106,9 @@ class GaussianGridBasis:
         g = np.exp(-0.5 * (dist * self._s1_inv_width) ** 2)
         parts = [g / g.sum()]
         rest = np.minimum(np.maximum(s[1:4], self._lo), self._hi)  # np.clip's numbers, cheaper
-        if self._uniform:
-            rows = np.exp(-0.5 * ((rest[:, None] - self._centre_rows) * self._inv_width_rows) ** 2)
-            parts.extend(row / row.sum() for row in rows)
-        else:
-            for d in range(3):
-                g = np.exp(-0.5 * ((rest[d] - self._centres[d]) * self._inv_width[d]) ** 2)
-                parts.append(g / g.sum())
+        for d in range(3):
+            g = np.exp(-0.5 * ((rest[d] - self._centres[d]) * self._inv_width[d]) ** 2)
+            parts.append(g / g.sum())
         phi = np.multiply.outer(np.multiply.outer(parts[0], parts[1]), np.multiply.outer(parts[2], parts[3]))
         extra = []
         if self._speed_centres is not None:
