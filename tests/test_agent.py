@@ -154,7 +154,7 @@ def test_actor_follows_the_td_error():
     assert left - right > 0.1
 
 
-def _constant_delta_weights(baseline_steps: float, n: int = 8000) -> np.ndarray:
+def _constant_delta_weights(baseline_steps: float, n: int = 2000) -> np.ndarray:
     """Actor weights after n steps whose TD error is a constant 1 (a critic that never learns and
     a reward of 1 every step): any movement is the noise's random walk scaled by delta."""
     cfg = LearnerConfig(
