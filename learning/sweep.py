@@ -368,18 +368,25 @@ def adaptation(
     jobs: int = 2,
     settle_s: float = 50.0,
     seconds: float = 300.0,
+    w3: float | None = None,
 ) -> list[dict[str, Any]]:
     """For every learning run of a :func:`reproduction_study` (as :func:`run_alias` returns them):
     the policy at the end of its first phase (before the friction change) and the final one, each
     evaluated frozen at the last phase's friction (:func:`evaluate_policy`, same seed). Whether
-    adapting paid shows as a higher mean reward."""
+    adapting paid shows as a higher mean reward.
+
+    ``w3`` (a control): evaluate both policies with their w3 replaced by this value, so only the
+    steering gains w1, w2 differ and the check shows what their adaptation alone is worth."""
     runs = [r for r in results if r["learning"] and len(_phases(r)) >= 2]
     tasks = []
     for r in runs:
         phases = _phases(r)
         mu = friction if friction is not None else phases[-1]["friction"]
         for which in (phases[0], phases[-1]):
-            tasks.append((base, which["final_weights"], mu, r["seed"], settle_s, seconds))
+            weights = list(which["final_weights"])
+            if w3 is not None:
+                weights[2] = float(w3)
+            tasks.append((base, weights, mu, r["seed"], settle_s, seconds))
     evaluated = map_jobs(_evaluate_one, tasks, jobs)
     out = []
     for i, r in enumerate(runs):
@@ -389,11 +396,12 @@ def adaptation(
             {
                 "seed": r["seed"],
                 "friction": tasks[2 * i][2],
-                "weights_before": phases[0]["final_weights"],
-                "weights_after": phases[-1]["final_weights"],
+                "weights_before": tasks[2 * i][1],
+                "weights_after": tasks[2 * i + 1][1],
                 "before": before,
                 "after": after,
                 "adapted_earns_more": after["mean_reward"] > before["mean_reward"],
+                "w3_control": w3,
             }
         )
     return out
@@ -404,6 +412,11 @@ def format_adaptation(rows: list[dict[str, Any]]) -> str:
     lines = [
         "Adaptation: the policy before the friction change and the final one, each frozen (learning off)",
         "for 300 s at the final friction after 50 s to settle, aligned start, same seed",
+    ]
+    w3 = rows[0].get("w3_control") if rows else None
+    if w3 is not None:
+        lines.append(f"Control: both with w3 set to {w3:+g}, so only the steering gains w1, w2 differ")
+    lines += [
         f"{'seed':>4} {'mu':>5} {'reward before':>14} {'after':>8} {'err before':>11} {'after':>7}"
         f"  {'w before':>28}  {'w after':>28}  pays",
     ]

@@ -238,6 +238,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print()
         print(format_adaptation(rows))
         results.append({"adaptation": rows})
+    if args.adaptation_w3 is not None:
+        rows = adaptation(cfg, results, jobs=args.jobs, w3=args.adaptation_w3)
+        print()
+        print(format_adaptation(rows))
+        results.append({"adaptation_control": rows})
     if args.out:
         save_results(results, args.out)
     return 0
@@ -397,6 +402,15 @@ def make_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also evaluate each run's policy before the friction change and its final one, frozen, "
         "at the final friction (does adapting pay?)",
+    )
+    p.add_argument(
+        "--adaptation-w3",
+        type=_finite_float,
+        default=None,
+        metavar="W",
+        help="also the adaptation check as a control, both policies with w3 set to W (e.g. 0.15, the "
+        "band's top, the best common drive at friction 0.1 and 1): what the steering gains' "
+        "adaptation alone is worth",
     )
     add_config_flags(p)
     p.set_defaults(func=cmd_reproduce)

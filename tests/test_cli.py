@@ -88,6 +88,12 @@ def test_non_finite_argument_is_rejected(tmp_path):
     assert out.returncode == 2 and "finite" in out.stderr
 
 
+def test_a_non_finite_adaptation_control_is_rejected_before_any_run(tmp_path):
+    out = run("reproduce", "--seeds", "1", "--adaptation-w3", "inf", "--runs-dir", str(tmp_path), timeout=60)
+    assert out.returncode == 2 and "--adaptation-w3" in out.stderr and "finite" in out.stderr
+    assert not any(tmp_path.iterdir())
+
+
 def test_bench_json_has_the_documented_keys():
     out = run("bench", "--json", "--sim-seconds", "0.5", "--repeats", "1")
     assert out.returncode == 0, out.stderr

@@ -130,3 +130,18 @@ def test_adaptation_pairs_the_policy_before_the_change_with_the_final_one():
     assert row["before"] == evaluate_policy(base, [0.0, 0.0, 0.0], 0.1, 0, 1.0, 3.0)
     assert row["adapted_earns_more"] == (row["after"]["mean_reward"] > row["before"]["mean_reward"])
     assert "adapted policy earns more: " in format_adaptation([row])
+
+
+def test_the_adaptation_control_sets_w3_in_both_policies_and_keeps_the_steering_gains():
+    base = from_dict(ExperimentConfig, {"duration_s": 10.0})
+    phases = [
+        {"friction": 1.0, "final_weights": [0.0, 0.001, -0.02]},
+        {"friction": 0.1, "final_weights": [-0.001, 0.002, 0.03]},
+    ]
+    results = [{"seed": 1, "learning": True, "summary": {"phases": phases}}]
+    (row,) = adaptation(base, results, jobs=1, settle_s=1.0, seconds=3.0, w3=0.15)
+    assert row["weights_before"] == [0.0, 0.001, 0.15] and row["weights_after"] == [-0.001, 0.002, 0.15]
+    assert row["before"] == evaluate_policy(base, [0.0, 0.001, 0.15], 0.1, 1, 1.0, 3.0)
+    assert row["before"] != evaluate_policy(base, [0.0, 0.001, -0.02], 0.1, 1, 1.0, 3.0)
+    assert "w3 set to +0.15" in format_adaptation([row])
+    assert phases[0]["final_weights"] == [0.0, 0.001, -0.02]  # the run's own record is untouched
