@@ -430,6 +430,10 @@ def format_adaptation(rows: list[dict[str, Any]]) -> str:
             f" {before['heading_error_deg']:>11.1f} {after['heading_error_deg']:>7.1f}  {wb:>28}  {wa:>28}"
             f"  {'yes' if r['adapted_earns_more'] else 'NO'}"
         )
+    if rows:
+        before = sum(r["before"]["mean_reward"] for r in rows) / len(rows)
+        after = sum(r["after"]["mean_reward"] for r in rows) / len(rows)
+        lines.append(f"mean reward: before {before:+.3f}, after {after:+.3f}")
     k = sum(r["adapted_earns_more"] for r in rows)
     lines.append(f"adapted policy earns more: {rate_text(k, len(rows))}")
     return "\n".join(lines)

@@ -238,11 +238,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print()
         print(format_adaptation(rows))
         results.append({"adaptation": rows})
-    if args.adaptation_w3 is not None:
-        rows = adaptation(cfg, results, jobs=args.jobs, w3=args.adaptation_w3)
+    for w3 in args.adaptation_w3 or ():
+        rows = adaptation(cfg, results, jobs=args.jobs, w3=w3)
         print()
         print(format_adaptation(rows))
-        results.append({"adaptation_control": rows})
+        results.append({"adaptation_control": rows, "w3": w3})
     if args.out:
         save_results(results, args.out)
     return 0
@@ -405,12 +405,13 @@ def make_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--adaptation-w3",
-        type=_finite_float,
+        type=_float_list,
         default=None,
-        metavar="W",
-        help="also the adaptation check as a control, both policies with w3 set to W (e.g. 0.15, the "
-        "band's top, the best common drive at friction 0.1 and 1): what the steering gains' "
-        "adaptation alone is worth",
+        metavar="W,W,...",
+        help="also the adaptation check as a control, once per W: both policies with w3 set to W "
+        "(e.g. 0.15, the band's top, the best common drive at friction 0.1 and 1), so the table "
+        "shows what the steering gains' adaptation alone is worth, and its mean rewards the reward "
+        "landscape over w3 with the learned steering",
     )
     add_config_flags(p)
     p.set_defaults(func=cmd_reproduce)

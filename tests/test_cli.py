@@ -89,7 +89,7 @@ def test_non_finite_argument_is_rejected(tmp_path):
 
 
 def test_a_non_finite_adaptation_control_is_rejected_before_any_run(tmp_path):
-    out = run("reproduce", "--seeds", "1", "--adaptation-w3", "inf", "--runs-dir", str(tmp_path), timeout=60)
+    out = run("reproduce", "--seeds", "1", "--adaptation-w3", "0.1,inf", "--runs-dir", str(tmp_path))
     assert out.returncode == 2 and "--adaptation-w3" in out.stderr and "finite" in out.stderr
     assert not any(tmp_path.iterdir())
 

@@ -143,5 +143,8 @@ def test_the_adaptation_control_sets_w3_in_both_policies_and_keeps_the_steering_
     assert row["weights_before"] == [0.0, 0.001, 0.15] and row["weights_after"] == [-0.001, 0.002, 0.15]
     assert row["before"] == evaluate_policy(base, [0.0, 0.001, 0.15], 0.1, 1, 1.0, 3.0)
     assert row["before"] != evaluate_policy(base, [0.0, 0.001, -0.02], 0.1, 1, 1.0, 3.0)
-    assert "w3 set to +0.15" in format_adaptation([row])
+    table = format_adaptation([row])
+    assert "w3 set to +0.15" in table
+    before, after = row["before"]["mean_reward"], row["after"]["mean_reward"]
+    assert f"mean reward: before {before:+.3f}, after {after:+.3f}" in table
     assert phases[0]["final_weights"] == [0.0, 0.001, -0.02]  # the run's own record is untouched
