@@ -232,14 +232,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     seeds = list(range(args.seeds))
     study, tags = reproduction_study(config_overrides(args), seeds, not args.no_frozen_run)
     results = _alias_run(args, study, tags)
-    print(format_reproduction(results))
+    runs = list(results)  # the runs alone: the tables below are appended to ``results``
+    print(format_reproduction(runs))
     if args.adaptation:
-        rows = adaptation(cfg, results, jobs=args.jobs)
+        rows = adaptation(cfg, runs, jobs=args.jobs)
         print()
         print(format_adaptation(rows))
         results.append({"adaptation": rows})
     for w3 in args.adaptation_w3 or ():
-        rows = adaptation(cfg, results, jobs=args.jobs, w3=w3)
+        rows = adaptation(cfg, runs, jobs=args.jobs, w3=w3)
         print()
         print(format_adaptation(rows))
         results.append({"adaptation_control": rows, "w3": w3})

@@ -100,3 +100,42 @@ def test_bench_json_has_the_documented_keys():
     result = json.loads(out.stdout)
     for key in ("physics_rtf", "cpg_rtf", "training_rtf", "training_over_physics"):
         assert result[key] > 0
+
+
+def test_reproduce_prints_the_check_and_one_control_per_w3_on_the_runs_alone(monkeypatch, tmp_path, capsys):
+    # A unit test of cmd_reproduce's bookkeeping: the runs and the frozen-policy evaluation are faked
+    # (each is tested for real in tests/test_sweep.py); each table must see the runs, not the tables
+    # appended before it.
+    import learning.sweep
+    import server.cli
+
+    phases = [
+        {"friction": 1.0, "final_weights": [0.0, 0.001, -0.02]},
+        {"friction": 0.1, "final_weights": [-0.001, 0.002, 0.03]},
+    ]
+    runs = [{"seed": s, "learning": True, "summary": {"phases": phases}} for s in (0, 1)]
+    runs.append({"seed": 0, "learning": False, "summary": {"phases": phases}})
+    seen = []
+
+    def fake_evaluate(base, weights, friction, seed, settle_s, seconds):
+        seen.append((list(weights), friction, seed))
+        return {"mean_reward": weights[2] + weights[1], "heading_error_deg": 1.0}
+
+    monkeypatch.setattr(server.cli, "_alias_run", lambda *a: [dict(r) for r in runs])
+    monkeypatch.setattr(learning.sweep, "evaluate_policy", fake_evaluate)
+    monkeypatch.setattr(learning.sweep, "format_reproduction", lambda results: f"{len(results)} runs")
+    out = tmp_path / "r.json"
+    argv = ["reproduce", "--seeds", "2", "--jobs", "1", "--adaptation", "--adaptation-w3", "0,0.15"]
+    assert server.cli.main([*argv, "--out", str(out), "--runs-dir", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert printed.count("adapted policy earns more: ") == 3 and "3 runs" in printed
+    assert "w3 set to +0," in printed and "w3 set to +0.15," in printed
+    assert len(seen) == 12  # 3 tables x 2 learning runs x (before, after)
+    assert [w[2] for w, _, _ in seen] == [-0.02, 0.03] * 2 + [0.0] * 4 + [0.15] * 4
+    saved = json.loads(out.read_text())
+    assert [sorted(k for k in r if k in ("adaptation", "adaptation_control")) for r in saved[3:]] == [
+        ["adaptation"],
+        ["adaptation_control"],
+        ["adaptation_control"],
+    ]
+    assert [r.get("w3") for r in saved[4:]] == [0.0, 0.15]
