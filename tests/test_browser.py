@@ -45,6 +45,24 @@ def open_dashboard(browser, base, problems=None):
     return page, viser
 
 
+def wait_or_explain(page, expression: str, explain) -> None:
+    """``page.wait_for_function(expression)``; on a timeout the failure says what ``explain()`` returns
+    (the page's and the server's state), so a rare failure in CI can be read from its log."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    try:
+        page.wait_for_function(expression)
+    except PlaywrightTimeout:
+        raise AssertionError(f"{expression} did not hold within {TIMEOUT_MS} ms: {explain()}") from None
+
+
+TIMELINE_STATE_JS = (
+    "JSON.stringify({t: tl.t, playing: tl.playing, rate: tl.rate, live: tl.live, runId: tl.runId,"
+    " tEnd: tl.tEnd, runIsLive: tl.runIsLive, sending: tl.sending, queued: tl.queued, wish: tl.wish,"
+    " info: document.getElementById('tl-info').textContent})"
+)
+
+
 def text(page, selector) -> str:
     return page.locator(selector).text_content() or ""
 
@@ -211,11 +229,18 @@ def test_a_finished_run_opens_in_the_timeline_and_scrubs_in_this_browser_only(br
     assert text(other, "#tl-time").startswith("live")
 
     # Play at x10 moves the time on; Live goes back.
+    def explain():
+        return {
+            "page": page.evaluate(TIMELINE_STATE_JS),
+            "server's view": get_json(base, f"/api/views/{key}"),
+            "problems": problems,
+        }
+
     page.click("#tl-rate button[data-rate='10']")
     page.click("#tl-play")
-    page.wait_for_function("() => tl.t > 24")
+    wait_or_explain(page, "() => tl.t > 24", explain)
     page.click("#tl-live")
-    page.wait_for_function("() => document.getElementById('tl-time').textContent.startsWith('live')")
+    wait_or_explain(page, "() => document.getElementById('tl-time').textContent.startsWith('live')", explain)
     # (the page shows Live at once; its PUT may wait for one in flight, so the server is asked until then)
     wait_until(lambda: get_json(base, f"/api/views/{key}"), lambda v: v["live"], 10.0)
     page.wait_for_timeout(1000)  # an answer to an older wish (a play poll) must not undo Live
