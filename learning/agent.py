@@ -322,6 +322,8 @@ class ActorCritic:
         self._delta_mean = 0.0
         self._bias_delta_mean = 0.0
         self._bias_delta_seen = 0
+        # w3's band under ``common_drive_projection``: [drive_min, drive_max] - drive_offset.
+        self._w3_band = (cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset)
         self._s1_sin = np.zeros(cfg.s1_average_steps)
         self._s1_cos = np.zeros(cfg.s1_average_steps)
         self._s1_seen = 0
@@ -440,6 +442,5 @@ class ActorCritic:
                 if cfg.steering_gain_max:
                     self._bound_steering_gain()
                 if cfg.common_drive_projection:
-                    w3_lo, w3_hi = cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset
-                    self.weights[2] = min(max(self.weights[2], w3_lo), w3_hi)
+                    self.weights[2] = min(max(self.weights[2], self._w3_band[0]), self._w3_band[1])
         return delta
