@@ -234,16 +234,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     results = _alias_run(args, study, tags)
     runs = list(results)  # the runs alone: the tables below are appended to ``results``
     print(format_reproduction(runs))
-    if args.adaptation:
-        rows = adaptation(cfg, runs, jobs=args.jobs)
-        print()
-        print(format_adaptation(rows))
-        results.append({"adaptation": rows})
-    for w3 in args.adaptation_w3 or ():
+    # The check itself (w3 None: each policy's own), then one control per --adaptation-w3 value.
+    for w3 in ([None] if args.adaptation else []) + list(args.adaptation_w3 or ()):
         rows = adaptation(cfg, runs, jobs=args.jobs, w3=w3)
         print()
         print(format_adaptation(rows))
-        results.append({"adaptation_control": rows, "w3": w3})
+        results.append({"adaptation": rows} if w3 is None else {"adaptation_control": rows, "w3": w3})
     if args.out:
         save_results(results, args.out)
     return 0
