@@ -29,15 +29,18 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from learning.config import ConfigError, ExperimentConfig, from_dict, merge, to_dict
-from server import api
-from server.experiments import ExperimentProcesses
+from server.api import ROUTERS
+from server.api.deps import ServerState
+from server.api.errors import validation_error
+from server.live.worker import TrainingWorker
 from server.security import GuardMiddleware
-from server.timeline import RunPosesCache, ViewRegistry
-from server.worker import TrainingWorker
+from server.store.experiments import ExperimentProcesses
+from server.store.poses import RunPosesCache
+from server.viewer.views import ViewRegistry
 
 log = logging.getLogger("snakecpg.server")
 
@@ -101,23 +104,16 @@ def settings_from_args(args: argparse.Namespace, base_config: dict[str, Any]) ->
     )
 
 
+def _host_pattern(host: str) -> str:
+    """A host name as Starlette's TrustedHostMiddleware compares it (IPv6 literals in brackets)."""
+    host = host.strip().lower()
+    return f"[{host.strip('[]')}]" if ":" in host else host
+
+
 def _display_host(host: str) -> str:
     if host in ("0.0.0.0", "::", ""):
         return "127.0.0.1"
     return f"[{host}]" if ":" in host and not host.startswith("[") else host
-
-
-async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
-    """422 with FastAPI's detail list (made JSON-safe: a NaN input is echoed as "nan") and a one-line
-    ``message`` for people."""
-    errors = [api.finite_or_str(dict(e)) for e in exc.errors()]
-    for e in errors:
-        e.pop("url", None)
-    parts = []
-    for e in errors:
-        loc = ".".join(str(p) for p in e.get("loc", []) if p != "body") or "body"
-        parts.append(f"{loc}: {e.get('msg')}")
-    return JSONResponse({"detail": errors, "message": "; ".join(parts)}, status_code=422)
 
 
 def create_app(settings: Settings) -> FastAPI:
@@ -144,16 +140,16 @@ def create_app(settings: Settings) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         import viser
 
-        from server.viewer import ViserViewer
+        from server.viewer.viewer import ViserViewer
 
         runs_dir.mkdir(parents=True, exist_ok=True)
         viser_server = viser.ViserServer(host=settings.host, port=settings.viser_port, verbose=False)
-        app.state.viser_port = viser_server.get_port()
+        shared.viser_port = viser_server.get_port()
         print(
-            f"snakecpg 3D view (viser): http://{_display_host(settings.host)}:{app.state.viser_port}/",
+            f"snakecpg 3D view (viser): http://{_display_host(settings.host)}:{shared.viser_port}/",
             flush=True,
         )
-        viewer = ViserViewer(viser_server, base_config, views=app.state.views)
+        viewer = ViserViewer(viser_server, base_config, views=shared.views)
         worker = TrainingWorker(
             runs_dir,
             base_config,
@@ -162,8 +158,8 @@ def create_app(settings: Settings) -> FastAPI:
             speed=settings.speed,
             plots=settings.plots,
         )
-        app.state.viewer_count = lambda: viewer.n_clients
-        app.state.worker = worker
+        shared.viewer_count = lambda: viewer.n_clients
+        shared.worker = worker
         app.state.viser = viser_server
         worker.start()
         try:
@@ -171,7 +167,7 @@ def create_app(settings: Settings) -> FastAPI:
         finally:
             # Joining may take a few seconds (closing the run writes summary.json and the plots).
             await asyncio.to_thread(worker.stop)
-            await asyncio.to_thread(app.state.experiment_procs.stop_all)
+            await asyncio.to_thread(shared.experiment_procs.stop_all)
             viser_server.stop()
 
     app = FastAPI(
@@ -180,22 +176,18 @@ def create_app(settings: Settings) -> FastAPI:
         version="0.1.0",
         lifespan=lifespan,
     )
-    app.state.settings = settings
-    app.state.worker = None
-    app.state.viser_port = None
-    app.state.viewer_count = lambda: 0
-    app.state.make_config = make_config
-    app.state.base_config_dict = base_dict
-    app.state.views = ViewRegistry()
-    app.state.experiment_procs = ExperimentProcesses()
-    app.state.poses = RunPosesCache(size=8)
-    app.add_exception_handler(RequestValidationError, _validation_error)
-    app.include_router(api.status_router)
-    app.include_router(api.control_router)
-    app.include_router(api.runs_router)
-    app.include_router(api.views_router)
-    app.include_router(api.experiments_router)
-    app.include_router(api.compare_router)
+    shared = ServerState(
+        settings=settings,
+        make_config=make_config,
+        base_config_dict=base_dict,
+        views=ViewRegistry(),
+        experiment_procs=ExperimentProcesses(),
+        poses=RunPosesCache(size=8),
+    )
+    app.state.server = shared
+    app.add_exception_handler(RequestValidationError, validation_error)
+    for router in ROUTERS:
+        app.include_router(router)
 
     @app.middleware("http")
     async def headers(request: Request, call_next):
@@ -208,13 +200,9 @@ def create_app(settings: Settings) -> FastAPI:
             response.headers.setdefault("Cache-Control", "no-store")
         return response
 
-    app.add_middleware(
-        GuardMiddleware,
-        token=settings.token,
-        token_exempt_prefixes=(api.VIEWS_PREFIX,),
-        max_body_bytes=settings.max_body_bytes,
-        allowed_hosts=allowed,
-    )
+    app.add_middleware(GuardMiddleware, max_body_bytes=settings.max_body_bytes)
+    if allowed is not None:  # added last: the outermost, so a foreign Host gets 400 before anything
+        app.add_middleware(TrustedHostMiddleware, allowed_hosts=[_host_pattern(h) for h in allowed])
     app.mount("/", StaticFiles(directory=WEB_DIR, html=True), name="web")
     return app
 

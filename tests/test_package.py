@@ -37,7 +37,12 @@ def test_the_wheel_holds_the_page_and_an_installed_copy_serves_it(tmp_path):
         names = set(zf.namelist())
         zf.extractall(tmp_path / "site")
     assert {f"web/{name}" for name in PAGE_FILES} <= names, sorted(n for n in names if n.startswith("web/"))
-    assert "server/app.py" in names and "learning/config.py" in names and "sim/cpg.py" in names
+    sources = {
+        p.relative_to(ROOT).as_posix()
+        for d in ("sim", "learning", "server")
+        for p in (ROOT / d).rglob("*.py")
+    }
+    assert sources <= names, sorted(sources - names)  # every module, subpackages too
 
     # The unpacked wheel first on the path, run from elsewhere: the page comes from the installed copy.
     script = textwrap.dedent(

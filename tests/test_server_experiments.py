@@ -129,7 +129,7 @@ def test_a_shipped_experiment_starts_beside_the_live_run_and_stops_with_the_serv
             break
         time.sleep(0.3)
     assert row is not None and row["state"] == "running" and row["running"] == 1, row
-    procs = c.app.state.experiment_procs
+    procs = c.app.state.server.experiment_procs
     assert procs.alive(started["experiment_id"])
     procs.stop_all()
     assert not procs.alive(started["experiment_id"])

@@ -130,6 +130,6 @@ def test_default_bind_is_loopback_for_api_and_viser(serve):
         api_port = int(base.rsplit(":", 1)[1])
         for port in (api_port, info["viser_port"]):
             addrs = listening_addresses(port)
-            assert addrs == {"0100007F"}, (port, addrs)  # 127.0.0.1 only, no 0.0.0.0 / ::
+            assert addrs == {"127.0.0.1"}, (port, addrs)  # no 0.0.0.0 / ::
     finally:
         stop_server(proc)

@@ -25,7 +25,7 @@ def server():
 def test_viser_listens_on_loopback_only_at_an_ephemeral_port(server):
     port = server.get_port()
     assert port > 0
-    assert listening_addresses(port) == {"0100007F"}  # 127.0.0.1, nothing else
+    assert listening_addresses(port) == {"127.0.0.1"}  # nothing else
 
 
 def test_publishing_real_poses_and_trail(server):

@@ -366,7 +366,7 @@ def test_each_browser_view_draws_its_own_timeline(client):
     (left live) and one without. Only the first gets link poses in its own scene: at the pose held,
     then ~30 a second while it plays; going live removes them again. (That the key is found at all
     checks server.panel.websocket_path, which reads viser's private table of connections.)"""
-    port = client.app.state.viser_port
+    port = client.app.state.server.viser_port
     run_id = client.run_id
     for key in (KEY, OTHER_KEY):  # both start live (earlier tests may have left them on the run)
         client.put(f"/api/views/{key}", json={"run_id": None})

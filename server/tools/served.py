@@ -1,8 +1,8 @@
 """``snakecpg serve`` in a subprocess, and a small client for its REST API.
 
-The benchmarks (:mod:`server.bench`), the long-run check (:mod:`server.longrun`) and the tests drive
-the real server this way: free loopback ports, a wait until it answers, JSON requests, and a clean
-stop by signal.
+The benchmarks (:mod:`server.tools.bench`), the long-run check (:mod:`server.tools.longrun`) and the
+tests drive the real server this way: free loopback ports, a wait until it answers, JSON requests, and
+a clean stop by signal.
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-PROJECT_ROOT = Path(__file__).resolve().parent.parent
+import psutil
+
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
 
 def free_port() -> int:
@@ -138,15 +140,10 @@ def served_rtf(base: str, window_s: float) -> float:
 
 
 def listening_addresses(port: int) -> set[str]:
-    """Local addresses (hex, as in /proc/net/tcp: ``0100007F`` is 127.0.0.1) with a socket listening
-    on ``port``, from /proc/net/tcp and tcp6 (Linux)."""
-    found = set()
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        with open(table) as fh:
-            next(fh)
-            for line in fh:
-                local, state = line.split()[1], line.split()[3]
-                addr, hex_port = local.rsplit(":", 1)
-                if state == "0A" and int(hex_port, 16) == port:  # 0A = LISTEN
-                    found.add(addr)
-    return found
+    """The local IP addresses (``"127.0.0.1"``, ``"::"``, ...) with a TCP socket listening on ``port``,
+    from any process of this machine (psutil)."""
+    return {
+        c.laddr.ip
+        for c in psutil.net_connections(kind="tcp")
+        if c.status == psutil.CONN_LISTEN and c.laddr and c.laddr.port == port
+    }

@@ -1,10 +1,10 @@
 """The training worker: the one thread that owns MuJoCo and the Trainer.
 
 The worker runs control steps, paced so that sim time tracks wall time x ``speed`` (or as fast as
-possible, :mod:`server.pacing`), applies the commands that the web side put on its queue between two
-steps, keeps a :class:`~server.status.Status` and the :class:`~server.status.Curves` that any thread
+possible, :mod:`server.live.pacing`), applies the commands that the web side put on its queue between two
+steps, keeps a :class:`~server.live.status.Status` and the :class:`~server.live.status.Curves` that any thread
 may read, and publishes to the 3D view at fixed wall-clock rates (never per step): poses ~30 Hz
-(:mod:`server.frames`), the trail ~4 Hz; the curves are taken ~2 Hz.
+(:mod:`server.live.frames`), the trail ~4 Hz; the curves are taken ~2 Hz.
 
 Why the publishing happens here and not in a web thread: ``mj_step`` releases the GIL, and every
 re-acquire waits for whichever Python thread holds it. A busy web thread would collapse the training
@@ -27,12 +27,12 @@ from typing import Any, assert_never
 from learning.config import ExperimentConfig
 from learning.experiment import StepRecord, Trainer
 from learning.states import RunState
-from server.commands import Command, CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed, Shutdown
-from server.frames import Frame, PoseTrack, make_frame
-from server.history import DownsampledHistory, TrailBuffer
-from server.pacing import Pacer, RateMeter
-from server.publisher import NullPublisher, Publisher
-from server.status import CURVE_COLUMNS, Curves, FrictionChange, Status, curve_row, curves_of, status_of
+from server.live.commands import Command, CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed, Shutdown
+from server.live.frames import Frame, PoseTrack, make_frame
+from server.live.history import DownsampledHistory, TrailBuffer
+from server.live.pacing import Pacer, RateMeter
+from server.live.publisher import NullPublisher, Publisher
+from server.live.status import CURVE_COLUMNS, Curves, FrictionChange, Status, curve_row, curves_of, status_of
 from sim.coupled import NumericalFault
 
 log = logging.getLogger("snakecpg.server")

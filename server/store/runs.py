@@ -20,13 +20,15 @@ import numpy as np
 from learning.pose_log import whole_records
 from learning.run_folder import even_indices, read_metrics
 from learning.states import RunState
-from server.status import Status
+from server.live.status import Status
 
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
 LOG_FILES = ("metrics.csv", "events.jsonl", "config.json", "summary.json")
 """The files a run folder may be downloaded by (plus bundle.zip, which holds all of its files)."""
 POSE_FILES = ("pose.bin", "motoneurons.bin")
 """The pose log (:mod:`learning.pose_log`): in bundle.zip, cut at its last whole record while live."""
+GROWING_FILES = ("metrics.csv", "events.jsonl")
+"""The logs a live run is still appending to: served up to their last complete line."""
 BUNDLE_EXTRAS = ("weights.png", "trajectory.png")
 MEDIA_TYPES = {
     "metrics.csv": "text/csv",
@@ -163,7 +165,7 @@ def bundle(path: Path, live: bool) -> bytes:
 
 
 def curve_columns(path: Path, points: int) -> dict[str, Any]:
-    """The dashboard's curve columns (server.status.CURVE_COLUMNS) of a run's metrics.csv, at most
+    """The dashboard's curve columns (server.live.status.CURVE_COLUMNS) of a run's metrics.csv, at most
     ``points`` rows evenly spaced over the run (the last row always in); ``_rows``: how many rows
     the file had."""
     m = read_metrics(path)

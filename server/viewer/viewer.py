@@ -1,9 +1,10 @@
-"""The 3D view: a viser server showing the live run, as the worker's :class:`~server.publisher.Publisher`.
+"""The 3D view: a viser server showing the live run, as the worker's
+:class:`~server.live.publisher.Publisher`.
 
-It wires :class:`~server.scene.SnakeScene` (the shared scene) and :class:`~server.panel.ViewPanel`
-(per-browser view options) to one viser server, and draws each scrubbing browser's own view of a
-run's timeline (:mod:`server.timeline`) into that browser's scene. Every method runs in the worker
-thread.
+It wires :class:`~server.viewer.scene.SnakeScene` (the shared scene) and
+:class:`~server.viewer.panel.ViewPanel` (per-browser view options) to one viser server, and draws
+each scrubbing browser's own view of a run's timeline (:mod:`server.viewer.views`) into that
+browser's scene. Every method runs in the worker thread.
 """
 
 from __future__ import annotations
@@ -17,12 +18,13 @@ import viser
 
 from learning.config import ExperimentConfig
 from learning.pose_log import PoseLogError
-from server.frames import Frame, make_frame
-from server.history import TrailBuffer
-from server.panel import ClientView, ViewPanel
-from server.scene import SnakeScene
-from server.status import Status
-from server.timeline import NoPoseLog, RunPoses, RunPosesCache, ViewRegistry
+from server.live.frames import Frame, make_frame
+from server.live.history import TrailBuffer
+from server.live.status import Status
+from server.store.poses import NoPoseLog, RunPoses, RunPosesCache
+from server.viewer.panel import ClientView, ViewPanel
+from server.viewer.scene import SnakeScene
+from server.viewer.views import ViewRegistry
 
 log = logging.getLogger("snakecpg.server")
 

@@ -1,24 +1,20 @@
-"""Time travel: any run's logged poses, and each browser's own place on a run's timeline.
+"""Time travel's data: any run's logged poses, read back from its run folder.
 
 * :class:`RunPoses`: one run folder's pose log (:mod:`learning.pose_log`) turned back into body
   poses with the run's own model (:class:`sim.model.PoseModel`), and the run's friction and target
   changes from events.jsonl. Works on a finished, interrupted or failed run and on the live one
   (the logs are re-read when they have grown).
 * :class:`RunPosesCache`: a few of those, by run id, for one thread (each owns a MuJoCo MjData).
-* :class:`ViewRegistry`: per-browser timeline states. A browser's viser view connects with a view
-  key in its websocket path (``ws://host:port/view/<key>``, the page makes a random key per tab);
-  ``PUT /api/views/<key>`` sets what that view shows (the live run, or run R at time t, paused or
-  playing at x1 / x10) and the viewer draws it into that browser's scene only.
+
+Each browser's own place on a timeline is :mod:`server.viewer.views`.
 """
 
 from __future__ import annotations
 
 import collections
 import json
-import re
 import threading
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
@@ -29,12 +25,6 @@ from learning.experiment import BodyPose
 from learning.pose_log import PoseLog, PoseLogError
 from learning.run_folder import even_indices, read_events
 from sim.model import PoseModel
-
-VIEW_KEY_RE = re.compile(r"^[0-9a-f]{16,64}$")
-"""A view key: 16 to 64 lower-case hex digits (the page makes 32 from crypto.getRandomValues)."""
-VIEW_PATH_PREFIX = "/view/"
-MAX_VIEWS = 256
-"""At most this many view states are kept (the least recently set ones go first)."""
 
 
 class NoPoseLog(LookupError):
@@ -214,79 +204,3 @@ class RunPosesCache:
             while len(self._items) > self.size:
                 self._items.popitem(last=False)
         return item
-
-
-# ---------------------------------------------------------------------- per-browser views
-@dataclass(frozen=True)
-class ViewState:
-    """What one browser's 3D view shows. ``run_dir`` None: the live run (the shared scene)."""
-
-    key: str
-    run_id: str | None = None
-    run_dir: Path | None = None
-    t_anchor_s: float = 0.0
-    """The time shown when the state was set (s)."""
-    wall_anchor_s: float = field(default_factory=time.perf_counter)
-    playing: bool = False
-    rate: float = 1.0
-    """Sim seconds per wall second while playing (x1 or x10)."""
-
-    @property
-    def live(self) -> bool:
-        return self.run_dir is None
-
-    def time_at(self, now: float, t_range: tuple[float, float] | None) -> float:
-        """The time to show at wall time ``now`` (perf_counter), kept inside ``t_range``."""
-        t = self.t_anchor_s + (self.rate * (now - self.wall_anchor_s) if self.playing else 0.0)
-        if t_range is not None:
-            t = min(max(t, t_range[0]), t_range[1])
-        return t
-
-
-class ViewRegistry:
-    """Every browser's :class:`ViewState`, and which view keys have a viser client connected now.
-    Thread-safe: the API sets states, the viewer (in the worker thread) reads them."""
-
-    def __init__(self, max_views: int = MAX_VIEWS) -> None:
-        self.max_views = max_views
-        self._states: collections.OrderedDict[str, ViewState] = collections.OrderedDict()
-        self._connected: collections.Counter[str] = collections.Counter()
-        self._lock = threading.Lock()
-
-    def set(self, state: ViewState) -> ViewState:
-        with self._lock:
-            self._states[state.key] = state
-            self._states.move_to_end(state.key)
-            while len(self._states) > self.max_views:
-                self._states.popitem(last=False)
-        return state
-
-    def get(self, key: str) -> ViewState:
-        """The view's state (live if it was never set)."""
-        with self._lock:
-            return self._states.get(key) or ViewState(key=key)
-
-    def attach(self, key: str) -> None:
-        with self._lock:
-            self._connected[key] += 1
-
-    def detach(self, key: str) -> None:
-        with self._lock:
-            self._connected[key] -= 1
-            if self._connected[key] <= 0:
-                del self._connected[key]
-
-    def connected(self, key: str) -> bool:
-        with self._lock:
-            return self._connected.get(key, 0) > 0
-
-
-def view_key_from_path(path: str | None) -> str | None:
-    """The view key of a viser websocket request path ``/view/<key>`` (None for any other path)."""
-    if not path:
-        return None
-    path = path.partition("?")[0]
-    if not path.startswith(VIEW_PATH_PREFIX):
-        return None
-    key = path[len(VIEW_PATH_PREFIX) :].strip("/")
-    return key if VIEW_KEY_RE.fullmatch(key) else None

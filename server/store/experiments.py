@@ -35,12 +35,12 @@ from learning.study import (
     study_report,
     to_toml,
 )
-from server import runs as run_folders
-from server.status import CURVE_COLUMNS
+from server.live.status import CURVE_COLUMNS
+from server.store import runs as run_folders
 
 EXPERIMENTS_SUBDIR = "experiments"
 COMPARE_COLUMNS = tuple(c for c in CURVE_COLUMNS if c != "t_s")
-"""The columns /api/compare can draw: the dashboard's curve columns (server.status.CURVE_COLUMNS)."""
+"""The columns /api/compare can draw: the dashboard's curve columns (server.live.status.CURVE_COLUMNS)."""
 MAX_COMPARE_RUNS = 50
 
 
@@ -292,7 +292,7 @@ def compare(runs_dir: Path, refs: list[str], columns: list[str], points: int) ->
 
 def _rounded(values: np.ndarray) -> list[float | None]:
     """Short JSON numbers; NaN (no data there) as null."""
-    from server.status import round_significant
+    from server.live.status import round_significant
 
     values = np.asarray(values, dtype=float)
     out: list[float | None] = list(round_significant(np.nan_to_num(values)))

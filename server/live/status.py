@@ -18,8 +18,8 @@ from learning.states import RunState
 
 if TYPE_CHECKING:
     from learning.experiment import StepRecord, Trainer
-    from server.history import DownsampledHistory
-    from server.pacing import Pacer
+    from server.live.history import DownsampledHistory
+    from server.live.pacing import Pacer
 
 
 class _Frozen(BaseModel):

@@ -1,4 +1,4 @@
-"""``python -m server.longrun``: a full paper run (3000 sim s) served at max speed with one viewer
+"""``python -m server.tools.longrun``: a full paper run (3000 sim s) served at max speed with one viewer
 connected (a receive-only websocket client). Samples the server's resident memory every few seconds,
 then checks that every metrics.csv row is present. Takes about two minutes on this machine."""
 
@@ -11,18 +11,16 @@ import tempfile
 import time
 from pathlib import Path
 
+import psutil
+
 from learning.run_folder import read_metrics
-from server.served import get_json, post, start_server, status, stop_server, wait_status
-from server.viewer_probe import ReceiveOnlyViewer
+from server.tools.served import get_json, post, start_server, status, stop_server, wait_status
+from server.tools.viewer_probe import ReceiveOnlyViewer
 
 
 def rss_mb(pid: int) -> float:
-    """Resident memory of process ``pid`` (MB), from /proc (Linux)."""
-    with open(f"/proc/{pid}/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    return float("nan")
+    """Resident memory of process ``pid`` (MiB, as /proc's VmRSS / 1024)."""
+    return psutil.Process(pid).memory_info().rss / (1024.0 * 1024.0)
 
 
 def run_long(sample_s: float = 5.0) -> dict:

@@ -1,7 +1,7 @@
 """Where the training worker sends what the 3D view shows: the :class:`Publisher` protocol.
 
 The worker calls every method from its own thread, at fixed wall-clock rates (never per step). The
-viser view (:class:`server.viewer.ViserViewer`) implements it; :class:`NullPublisher` shows nothing
+viser view (:class:`server.viewer.viewer.ViserViewer`) implements it; :class:`NullPublisher` shows nothing
 (tests, and a server whose view failed).
 """
 
@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from server.frames import Frame
-from server.history import TrailBuffer
-from server.status import Status
+from server.live.frames import Frame
+from server.live.history import TrailBuffer
+from server.live.status import Status
 
 
 class Publisher(Protocol):

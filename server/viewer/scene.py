@@ -1,9 +1,9 @@
 """The 3D scene on a viser server: the floor, the snake's links and wheels, its motoneuron bars, the
 target arrow and the head's trail, and their updates from the worker's frames.
 
-The live scene is shared by every browser (``server.scene``, replayed to late joiners). A browser
+The live scene is shared by every browser (``server.viewer.scene``, replayed to late joiners). A browser
 that scrubs a run's timeline gets a second :class:`SnakeScene` built on its own ``client.scene``
-(same names, so its nodes shadow the shared ones for that browser only; :mod:`server.timeline`).
+(same names, so its nodes shadow the shared ones for that browser only; :mod:`server.viewer.views`).
 Its methods run in the worker thread.
 """
 
@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 import viser
 
-from server.frames import Frame
-from server.history import TrailBuffer
-from server.meshes import (
+from server.live.frames import Frame
+from server.live.history import TrailBuffer
+from server.viewer.meshes import (
     HEAD_RGB,
     LINK_RGB,
     TARGET_RGB,
@@ -39,7 +39,7 @@ TRAIL_THICKNESS_M = 0.012
 
 
 class SnakeScene:
-    """Builds the scene nodes on ``server.scene`` and moves them to each :class:`Frame`.
+    """Builds the scene nodes on ``server.viewer.scene`` and moves them to each :class:`Frame`.
 
     ``server`` may also be a :class:`viser.ClientHandle` with ``shared=False``: the nodes then go to
     that browser's own scene (no lights, which stay the shared scene's), and :meth:`remove` takes

@@ -1,0 +1,106 @@
+"""The REST API: control of the live run, its status and curves, the runs table and log downloads,
+time travel, experiments (OpenAPI at /docs; every answer has a declared model).
+
+One router and its models per module: :mod:`~server.api.status`, :mod:`~server.api.control`,
+:mod:`~server.api.runs`, :mod:`~server.api.timeline`, :mod:`~server.api.experiments`; what they
+share comes by FastAPI dependencies (:mod:`~server.api.deps`, the token check among them), the 422
+shapes from :mod:`~server.api.errors`. :data:`ROUTERS` is the order :func:`server.app.create_app`
+includes them in.
+"""
+
+from __future__ import annotations
+
+from server.api import control, experiments, runs, status, timeline
+from server.api.control import (
+    REPLY_TIMEOUT_S,
+    FrictionReply,
+    FrictionRequest,
+    SpeedReply,
+    SpeedRequest,
+    StrictFinite,
+)
+from server.api.deps import require_token
+from server.api.errors import config_error_detail, finite_or_str
+from server.api.experiments import (
+    CompareGroup,
+    CompareReply,
+    CompareRun,
+    ExperimentDetail,
+    ExperimentRow,
+    ExperimentStart,
+    ExperimentStarted,
+    ShippedExperiment,
+)
+from server.api.runs import NewRunReply, NewRunRequest, RunRow
+from server.api.status import Health, Info, Limits
+from server.api.timeline import (
+    VIEWS_PREFIX,
+    Change,
+    Placement,
+    PoseReply,
+    TimelineReply,
+    ViewReply,
+    ViewRequest,
+)
+
+ROUTERS = (
+    status.router,
+    control.router,
+    runs.router,
+    timeline.router,  # before the downloads: /api/runs/{run_id}/pose is not a file
+    runs.download_router,
+    timeline.views_router,
+    experiments.router,
+    experiments.compare_router,
+)
+"""Every router, in the order they are included."""
+
+# The names of the single module this package was (users' imports).
+status_router = status.router
+control_router = control.router
+runs_router = runs.router
+views_router = timeline.views_router
+experiments_router = experiments.router
+compare_router = experiments.compare_router
+bearer_doc = require_token
+
+__all__ = [
+    "ROUTERS",
+    "REPLY_TIMEOUT_S",
+    "VIEWS_PREFIX",
+    "Change",
+    "CompareGroup",
+    "CompareReply",
+    "CompareRun",
+    "ExperimentDetail",
+    "ExperimentRow",
+    "ExperimentStart",
+    "ExperimentStarted",
+    "FrictionReply",
+    "FrictionRequest",
+    "Health",
+    "Info",
+    "Limits",
+    "NewRunReply",
+    "NewRunRequest",
+    "Placement",
+    "PoseReply",
+    "RunRow",
+    "ShippedExperiment",
+    "SpeedReply",
+    "SpeedRequest",
+    "StrictFinite",
+    "TimelineReply",
+    "ViewReply",
+    "ViewRequest",
+    "bearer_doc",
+    "compare_router",
+    "config_error_detail",
+    "control_router",
+    "experiments_router",
+    "finite_or_str",
+    "require_token",
+    "runs_router",
+    "status_router",
+    "views_router",
+]

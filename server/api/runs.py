@@ -1,0 +1,116 @@
+"""``/api/runs``: start a new run, the runs table, one run's row, and its log downloads.
+
+A run's pose, timeline and curves are :mod:`server.api.timeline` (included before this router, so
+``/api/runs/{run_id}/{filename}`` does not shadow them).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, HTTPException
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import FileResponse, Response
+from pydantic import BaseModel, Field, create_model
+
+from learning.config import ConfigError, ExperimentConfig, merge, patch_model
+from learning.states import RunState
+from server.api.control import ask
+from server.api.deps import LiveWorker, State, TokenChecked, find_run, is_live
+from server.api.errors import config_error_detail
+from server.api.status import live_status
+from server.live.commands import NewRun
+from server.live.status import Status
+from server.store import runs
+
+router = APIRouter(prefix="/api/runs", tags=["runs"])
+
+NewRunRequest = create_model(
+    "NewRunRequest",
+    __base__=patch_model(ExperimentConfig),
+    __doc__="Fields of the new run's ExperimentConfig (every one optional, nested tables partial); the "
+    "rest come from the server's config. ``config`` may hold overrides too (nested tables), as before.",
+    config=(
+        dict[str, Any] | None,
+        Field(None, description='more overrides as nested tables, e.g. {"learner": {"sigma": 0.06}}'),
+    ),
+)
+
+
+class NewRunReply(BaseModel):
+    run_id: str
+    run_dir: str = Field(description="the run's folder on the server")
+    status: Status
+
+
+class RunRow(BaseModel):
+    """One run folder."""
+
+    run_id: str
+    started_utc: str | None
+    seed: int | None
+    duration_s: float | None
+    state: RunState | None = Field(description='"interrupted": no summary.json and not the live run')
+    sim_time_s: float | None
+    failure: str | None
+    files: list[str]
+    current: bool = Field(description="whether this is the live run")
+
+
+def _current(state) -> Status | None:
+    return state.worker.status() if state.worker is not None else None
+
+
+@router.post("", dependencies=[TokenChecked], status_code=201)
+async def new_run(body: NewRunRequest, state: State, worker: LiveWorker) -> NewRunReply:  # type: ignore[valid-type]
+    """End the current run cleanly (its summary.json is written) and start a new one. Fields not
+    given come from the server's config (the paper's by default). Bad fields: 422 naming them."""
+    overrides = merge(body.config or {}, body.model_dump(exclude_unset=True, exclude={"config"}))
+    try:
+        config = state.make_config(overrides)
+    except ConfigError as exc:
+        raise HTTPException(422, config_error_detail(exc)) from None
+    reply = await ask(worker, NewRun(config))
+    return NewRunReply(**reply, status=live_status(state))
+
+
+@router.get("")
+async def list_runs(state: State) -> list[RunRow]:
+    """Every run folder, newest first: id, start time, state ("interrupted" for a folder without
+    summary.json that is not the live run), sim time so far, seed, duration, files."""
+    rows = await run_in_threadpool(runs.list_runs, state.runs_dir, _current(state))
+    return [RunRow(**row) for row in rows]
+
+
+@router.get("/{run_id}")
+async def get_run(run_id: str, state: State) -> RunRow:
+    """One row of the runs table."""
+    return RunRow(**runs.describe_run(find_run(state, run_id), _current(state)))
+
+
+download_router = APIRouter(prefix="/api/runs", tags=["runs"])
+"""The downloads: its ``/{run_id}/{filename}`` comes after every other ``/api/runs/{run_id}/...``."""
+
+
+@download_router.get(
+    "/{run_id}/{filename}",
+    responses={200: {"description": "the file (a live run's logs up to their last complete line)"}},
+)
+async def download(run_id: str, filename: str, state: State) -> Response:
+    """Download metrics.csv, events.jsonl, config.json, summary.json, or bundle.zip (all files)."""
+    path = find_run(state, run_id)
+    live = is_live(state, run_id)
+    disposition = {"Content-Disposition": f'attachment; filename="{run_id}-{filename}"'}
+    if filename == "bundle.zip":
+        data = await run_in_threadpool(runs.bundle, path, live)
+        return Response(data, media_type="application/zip", headers=disposition)
+    if filename not in runs.LOG_FILES:
+        raise HTTPException(404, f"no file {filename!r}; choose from {', '.join(runs.LOG_FILES)}, bundle.zip")
+    file = path / filename
+    if not file.is_file():
+        raise HTTPException(404, f"{filename} does not exist (yet) for run {run_id}")
+    media = runs.MEDIA_TYPES[filename]
+    if live and filename in runs.GROWING_FILES:
+        data = await run_in_threadpool(runs.read_complete, file)
+        return Response(data, media_type=media, headers=disposition)
+    return FileResponse(file, media_type=media, headers=disposition)

@@ -1,0 +1,195 @@
+"""The byte-identity check for changes that must not change behaviour: record, change, compare.
+
+``python -m server.tools.identity record DIR`` writes into DIR:
+
+* ``run.json``: the sha256 of a 300 s run's metrics.csv, events.jsonl, pose.bin and motoneurons.bin
+  (``snakecpg train --duration 300 --seed 3 --friction-schedule "0:1.0,150:0.1"``, run as a
+  subprocess of the command line) and of its resolved config (config.json's ``config``);
+* ``openapi.json``: the app's OpenAPI schema;
+* ``cli.json``: every command and sub-command with its flags (option strings, defaults, choices);
+* ``digests.json``: each shipped experiment's digest (its run ids and whole configs) and run count.
+
+``python -m server.tools.identity compare BEFORE AFTER`` says what differs: the run's files (must be
+identical), API paths and methods, schema names and their structure (descriptions and titles are
+compared apart: they are documentation), flags (new ones allowed, none gone or changed), digests.
+It exits 1 on a difference that is not an addition. Record on the old commit (``git worktree add``)
+with this file run by path and ``PYTHONPATH`` set to the old tree; it imports only names both have.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+RUN_ARGS = ["--duration", "300", "--seed", "3", "--friction-schedule", "0:1.0,150:0.1"]
+RUN_FILES = ("metrics.csv", "events.jsonl", "pose.bin", "motoneurons.bin")
+DOC_KEYS = ("description", "title", "summary")
+"""Schema keys that hold documentation, compared apart from the structure."""
+
+
+def _sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def record_run(out: Path) -> dict[str, str]:
+    with tempfile.TemporaryDirectory() as runs:
+        cmd = [sys.executable, "-m", "server.cli", "train", *RUN_ARGS, "--runs-dir", runs, "--quiet"]
+        done = subprocess.run([*cmd, "--no-plots"], capture_output=True, text=True, env=os.environ.copy())
+        if done.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stderr}")
+        (run_dir,) = Path(runs).iterdir()
+        doc = {name: _sha((run_dir / name).read_bytes()) for name in RUN_FILES}
+        config = json.loads((run_dir / "config.json").read_text())["config"]
+        doc["config.json:config"] = _sha(json.dumps(config, sort_keys=True).encode())
+    return doc
+
+
+def record_cli() -> dict[str, Any]:
+    from server.cli import make_parser
+
+    out: dict[str, Any] = {}
+
+    def walk(parser: argparse.ArgumentParser, name: str) -> None:
+        flags = {}
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    walk(sub, f"{name} {sub_name}".strip())
+                continue
+            key = " ".join(action.option_strings) or action.dest
+            default = action.default if action.default is not argparse.SUPPRESS else "SUPPRESS"
+            flags[key] = {"default": repr(default), "choices": repr(action.choices), "nargs": repr(action.nargs)}
+        out[name or "snakecpg"] = flags
+
+    walk(make_parser(), "")
+    return out
+
+
+def record_digests() -> dict[str, Any]:
+    from learning.study import load_study, shipped
+
+    return {name: [load_study(path).digest(), len(load_study(path).runs())] for name, path in shipped().items()}
+
+
+def record(out: Path) -> None:
+    from server.app import Settings, create_app
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "openapi.json").write_text(json.dumps(create_app(Settings(autostart=False)).openapi(), indent=1))
+    (out / "cli.json").write_text(json.dumps(record_cli(), indent=1, sort_keys=True))
+    (out / "digests.json").write_text(json.dumps(record_digests(), indent=1, sort_keys=True))
+    (out / "run.json").write_text(json.dumps(record_run(out), indent=1, sort_keys=True))
+    print(f"recorded {out}")
+
+
+# ---------------------------------------------------------------------- comparing
+def _split_docs(node: Any, path: str, docs: dict[str, Any]) -> Any:
+    """``node`` without its documentation keys (collected into ``docs`` by path)."""
+    if isinstance(node, dict):
+        out = {}
+        for key, value in node.items():
+            if key in DOC_KEYS and isinstance(value, str):
+                docs[f"{path}.{key}"] = value
+            else:
+                out[key] = _split_docs(value, f"{path}.{key}", docs)
+        return out
+    if isinstance(node, list):
+        return [_split_docs(v, f"{path}[{i}]", docs) for i, v in enumerate(node)]
+    return node
+
+
+def compare_openapi(before: dict, after: dict) -> tuple[list[str], list[str]]:
+    """(differences, additions) of two OpenAPI documents."""
+    diffs, added = [], []
+    for path, ops in before["paths"].items():
+        if path not in after["paths"]:
+            diffs.append(f"path gone: {path}")
+            continue
+        for method, op in ops.items():
+            new = after["paths"][path].get(method)
+            if new is None:
+                diffs.append(f"method gone: {method.upper()} {path}")
+                continue
+            d0: dict[str, Any] = {}
+            d1: dict[str, Any] = {}
+            if _split_docs(op, "", d0) != _split_docs(new, "", d1):
+                diffs.append(f"operation changed: {method.upper()} {path}")
+    added += [f"path added: {p}" for p in after["paths"] if p not in before["paths"]]
+    schemas0, schemas1 = before["components"]["schemas"], after["components"]["schemas"]
+    docs_changed = 0
+    for name, schema in schemas0.items():
+        if name not in schemas1:
+            diffs.append(f"schema gone: {name}")
+            continue
+        d0, d1 = {}, {}
+        if _split_docs(schema, name, d0) != _split_docs(schemas1[name], name, d1):
+            diffs.append(f"schema changed: {name}")
+        docs_changed += sum(1 for k in d0.keys() | d1.keys() if d0.get(k) != d1.get(k))
+    added += [f"schema added: {n}" for n in schemas1 if n not in schemas0]
+    added.append(f"documentation strings changed: {docs_changed}")
+    return diffs, added
+
+
+def compare(before: Path, after: Path) -> int:
+    diffs: list[str] = []
+    notes: list[str] = []
+    run0, run1 = (json.loads((d / "run.json").read_text()) for d in (before, after))
+    for name, sha in run0.items():
+        same = run1.get(name) == sha
+        print(f"{'same' if same else 'DIFFERENT'}  {sha}  {name}")
+        if not same:
+            diffs.append(f"run file {name}: {sha} -> {run1.get(name)}")
+    api_diffs, api_notes = compare_openapi(
+        *(json.loads((d / "openapi.json").read_text()) for d in (before, after))
+    )
+    diffs += api_diffs
+    notes += api_notes
+    cli0, cli1 = (json.loads((d / "cli.json").read_text()) for d in (before, after))
+    for command, flags in cli0.items():
+        if command not in cli1:
+            diffs.append(f"command gone: {command}")
+            continue
+        for flag, spec in flags.items():
+            if flag not in cli1[command]:
+                diffs.append(f"flag gone: {command} {flag}")
+            elif cli1[command][flag] != spec:
+                diffs.append(f"flag changed: {command} {flag}: {spec} -> {cli1[command][flag]}")
+        notes += [f"flag added: {command} {f}" for f in cli1[command] if f not in flags]
+    notes += [f"command added: {c}" for c in cli1 if c not in cli0]
+    dig0, dig1 = (json.loads((d / "digests.json").read_text()) for d in (before, after))
+    for name, value in dig0.items():
+        if dig1.get(name) != value:
+            diffs.append(f"experiment {name}: {value} -> {dig1.get(name)}")
+    n_paths = len(json.loads((before / "openapi.json").read_text())["paths"])
+    print(f"API: {n_paths} paths compared; CLI: {len(cli0)} commands; experiments: {len(dig0)} digests")
+    for line in notes:
+        print(f"note: {line}")
+    for line in diffs:
+        print(f"DIFF: {line}")
+    print("identical (additions only)" if not diffs else f"{len(diffs)} difference(s)")
+    return 1 if diffs else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m server.tools.identity", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    sub.add_parser("record", help="record the run, schema, flags and digests").add_argument("dir", type=Path)
+    p = sub.add_parser("compare", help="compare two records")
+    p.add_argument("before", type=Path)
+    p.add_argument("after", type=Path)
+    args = parser.parse_args(argv)
+    if args.what == "record":
+        record(args.dir)
+        return 0
+    return compare(args.before, args.after)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
