@@ -108,6 +108,7 @@ def test_reproduce_prints_the_check_and_one_control_per_w3_on_the_runs_alone(mon
     # appended before it.
     import learning.sweep
     import server.cli
+    import server.cli.commands
 
     phases = [
         {"friction": 1.0, "final_weights": [0.0, 0.001, -0.02]},
@@ -121,7 +122,7 @@ def test_reproduce_prints_the_check_and_one_control_per_w3_on_the_runs_alone(mon
         seen.append((list(weights), friction, seed))
         return {"mean_reward": weights[2] + weights[1], "heading_error_deg": 1.0}
 
-    monkeypatch.setattr(server.cli, "_alias_run", lambda *a: [dict(r) for r in runs])
+    monkeypatch.setattr(server.cli.commands, "_alias_run", lambda *a: [dict(r) for r in runs])
     monkeypatch.setattr(learning.sweep, "evaluate_policy", fake_evaluate)
     monkeypatch.setattr(learning.sweep, "format_reproduction", lambda results: f"{len(results)} runs")
     out = tmp_path / "r.json"

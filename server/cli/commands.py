@@ -1,0 +1,228 @@
+"""What each ``snakecpg`` command does: ``cmd_<name>(args)`` -> exit status.
+
+The heavy packages (mujoco, numba, matplotlib, Ray) are imported inside the commands that need them,
+so ``snakecpg --help`` and a bad flag answer at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from learning.config import ConfigError
+from server.cli.flags import build_config, config_overrides
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    """``value`` formatted, or "n/a" for a statistic a phase too short to have (one row) lacks."""
+    return "n/a" if value is None else format(value, spec)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from learning.experiment import run_experiment
+
+    cfg = build_config(args)
+    trainer, summary = run_experiment(
+        cfg, runs_dir=args.runs_dir, plots=not args.no_plots, progress=not args.quiet
+    )
+    for p in summary["phases"]:
+        print(
+            f"phase {p['start_s']:.0f}-{p['end_s']:.0f} s, friction {p['friction']:g}: "
+            f"|heading error| {_fmt(p['heading_error_deg_last200'], '.1f')} deg, "
+            f"forward speed {_fmt(p['forward_speed_mps_last200'], '.3f')} m/s, "
+            f"weights {[round(w, 5) for w in p['final_weights']]}"
+        )
+    print(f"real-time factor {summary['real_time_factor']:.1f}, state {summary['state']}")
+    print(trainer.run_dir)
+    return 0 if summary["state"] == "finished" else 1
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from learning.bench import format_bench, run_bench
+
+    cfg = build_config(args)
+    result = run_bench(cfg, sim_s=args.sim_seconds, repeats=args.repeats)
+    print(json.dumps(result) if args.json else format_bench(result))
+    return 0
+
+
+def cmd_experiment_list(args: argparse.Namespace) -> int:
+    from learning.study import load_study, shipped
+
+    for name, path in shipped().items():
+        study = load_study(path)
+        first = study.description.strip().split("\n")[0]
+        print(f"{name:<16} {len(study.runs()):>4} runs  {first}")
+        if args.verbose:
+            print(f"{'':<16} {path}")
+    return 0
+
+
+def _progress_bar(study, folder, quiet: bool):
+    """A tqdm bar over the experiment's runs, started at those already done, and the progress
+    callback of :func:`learning.study.run_study` that moves it."""
+    from tqdm import tqdm
+
+    from learning.study import StudyFolder
+
+    bar = tqdm(total=len(study.runs()), unit="run", dynamic_ncols=True, disable=quiet)
+    bar.update(sum(1 for st in StudyFolder(folder, study).states().values() if st in ("finished", "failed")))
+
+    def progress(result: dict, counts: dict) -> None:
+        bar.set_postfix_str(", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+        bar.update(1)
+
+    return bar, progress
+
+
+def cmd_experiment_run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from learning.study import find_study, format_report, run_study, study_report
+
+    study = find_study(args.experiment)
+    folder = Path(args.out) if args.out else Path(args.experiments_dir) / study.name
+    bar, progress = _progress_bar(study, folder, args.quiet)
+    try:
+        run_study(study, folder, engine=args.engine, jobs=args.jobs, address=args.address, progress=progress)
+    finally:
+        bar.close()
+    if not args.quiet:
+        print(format_report(study_report(folder)))
+    print(folder)
+    return 0
+
+
+def cmd_experiment_report(args: argparse.Namespace) -> int:
+    from learning.study import format_report, study_report, write_figures
+
+    report = study_report(args.folder)
+    if not args.no_figures:
+        report["figures"] = write_figures(args.folder)
+    print(json.dumps(report) if args.json else format_report(report))
+    return 0
+
+
+def _alias_run(args: argparse.Namespace, study, tags) -> list:
+    """Run the experiment of ``reproduce`` or ``sweep`` into its folder with a progress bar (the
+    folder is printed first, so a killed command can be resumed or reported); the runs' results."""
+    from pathlib import Path
+
+    from learning.sweep import run_alias
+
+    folder = Path(args.experiments_dir) / study.name
+    print(f"experiment {study.name}: {len(study.runs())} runs in {folder}", flush=True)
+    bar, progress = _progress_bar(study, folder, args.quiet)
+    try:
+        return run_alias(study, tags, folder, args.engine, args.jobs, args.address, progress)
+    finally:
+        bar.close()
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from learning.sweep import (
+        adaptation,
+        format_adaptation,
+        format_reproduction,
+        reproduction_study,
+        save_results,
+    )
+
+    cfg = build_config(args)  # checks every flag before anything runs
+    seeds = list(range(args.seeds))
+    study, tags = reproduction_study(config_overrides(args), seeds, not args.no_frozen_run)
+    results = _alias_run(args, study, tags)
+    runs = list(results)  # the runs alone: the tables below are appended to ``results``
+    print(format_reproduction(runs))
+    # The check itself (w3 None: each policy's own), then one control per --adaptation-w3 value.
+    for w3 in ([None] if args.adaptation else []) + list(args.adaptation_w3 or ()):
+        rows = adaptation(cfg, runs, jobs=args.jobs, w3=w3)
+        print()
+        print(format_adaptation(rows))
+        results.append({"adaptation": rows} if w3 is None else {"adaptation_control": rows, "w3": w3})
+    if args.out:
+        save_results(results, args.out)
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from learning.sweep import format_steering, judge_steering, parse_condition, save_results, steering_study
+
+    build_config(args)  # checks every flag before anything runs
+    conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
+    if args.frictions is not None:
+        conditions = [f"mu{mu:g}" for mu in args.frictions]
+    for name in conditions:
+        try:
+            parse_condition(name)
+        except ValueError as exc:
+            raise ConfigError(f"--conditions: {exc}") from None
+    offsets = list(args.offsets) if args.offsets is not None else None
+    study, tags = steering_study(
+        config_overrides(args),
+        conditions,
+        list(range(args.seeds)),
+        args.offset_deg,
+        args.run_duration,
+        args.switch_s,
+        offsets,
+    )
+    results = judge_steering(_alias_run(args, study, tags))
+    print(format_steering(results, args.offset_deg))
+    if args.out:
+        save_results(results, args.out)
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from learning.replay import replay
+
+    result = replay(args.run_dir, runs_dir=args.runs_dir)
+    print(json.dumps(result, indent=2))
+    return 0 if result["identical"] else 1
+
+
+def cmd_gait(args: argparse.Namespace) -> int:
+    from learning.config import check_friction
+    from learning.gait import (
+        format_gait,
+        format_step,
+        format_wander,
+        gait_scan,
+        scan_runs,
+        step_scan,
+        wander_scan,
+    )
+
+    cfg = build_config(args)
+    for mu in args.frictions:
+        try:
+            check_friction(mu)
+        except ConfigError as exc:
+            raise ConfigError(f"--frictions: {exc}") from None
+    runs = scan_runs(args.frictions, args.differences, args.common)
+    rows = gait_scan(cfg, runs, seconds=args.seconds, settle_s=args.settle_s, jobs=args.jobs)
+    wander = (
+        wander_scan(cfg, args.frictions, seeds=2, seconds=args.wander_seconds, jobs=args.jobs)
+        if args.wander
+        else None
+    )
+    step = step_scan(cfg, args.frictions, args.step, jobs=args.jobs) if args.step is not None else None
+    if args.json:
+        extra = ({"wander": wander} if wander is not None else {}) | (
+            {"step": step} if step is not None else {}
+        )
+        print(json.dumps({"rows": rows} | extra))
+    else:
+        print(format_gait(rows, cfg.system.model.joint_range_rad))
+        if wander is not None:
+            print("\n" + format_wander(wander))
+        if step is not None:
+            print("\n" + format_step(step, cfg.learner.gamma))
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from server.app import serve
+
+    return serve(args, config_overrides(args))

@@ -1,0 +1,205 @@
+"""The ``snakecpg`` command's parser: every sub-command, its own flags and the generated config flags."""
+
+from __future__ import annotations
+
+import argparse
+
+from learning.gait import SCAN_COMMON, SCAN_DIFFERENCES, SCAN_FRICTIONS
+from server.cli.commands import (
+    cmd_bench,
+    cmd_experiment_list,
+    cmd_experiment_report,
+    cmd_experiment_run,
+    cmd_gait,
+    cmd_replay,
+    cmd_reproduce,
+    cmd_serve,
+    cmd_sweep,
+    cmd_train,
+)
+from server.cli.flags import (
+    CONFIG_DEST,
+    DEFAULT_RUNS_DIR,
+    add_config_flags,
+    drive_step,
+    finite_float,
+    float_list,
+)
+
+
+def add_engine_flags(p: argparse.ArgumentParser, runs_dir_alias: bool = True) -> None:
+    """How an experiment runs and where its folder goes: the flags of ``experiment run``,
+    ``reproduce`` and ``sweep``."""
+    p.add_argument("--engine", choices=("local", "ray"), default="local")
+    p.add_argument("--jobs", type=int, default=2, help="runs at once (local: processes; ray: CPUs started)")
+    p.add_argument("--address", default=None, help="ray: join this cluster (auto, or HOST:PORT)")
+    p.add_argument(
+        "--experiments-dir",
+        *(["--runs-dir"] if runs_dir_alias else []),
+        dest="experiments_dir",
+        default=f"{DEFAULT_RUNS_DIR}/experiments",
+        metavar="DIR",
+        help="where experiment folders go (default runs/experiments: the dashboard lists them)",
+    )
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress bar (and, for experiment run, no report)"
+    )
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="snakecpg",
+        description="CPG-actor-critic learning for a wheeled snake robot (MuJoCo + Ekeberg CPG).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("train", help="run one headless training run and write its run folder")
+    p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, metavar="DIR")
+    p.add_argument("--no-plots", action="store_true", help="skip weights.png / trajectory.png")
+    p.add_argument(
+        "--no-learning",
+        dest=CONFIG_DEST + "learner.learning",
+        action="store_false",
+        default=argparse.SUPPRESS,
+        help="freeze the weights (comparison run); the same as --no-learner.learning",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_config_flags(p)
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("bench", help="cost of one simulated second: physics, CPG, training loop")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--sim-seconds", type=finite_float, default=20.0, metavar="S")
+    p.add_argument("--repeats", type=int, default=3)
+    add_config_flags(p)
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("reproduce", help="the paper's experiment over seeds + a no-learning run")
+    p.add_argument("--seeds", type=int, default=5, help="number of seeds (0..N-1)")
+    add_engine_flags(p)
+    p.add_argument("--out", metavar="FILE.json", help="write raw results")
+    p.add_argument("--no-frozen-run", action="store_true", help="skip the run with learning disabled")
+    p.add_argument(
+        "--adaptation",
+        action="store_true",
+        help="also evaluate each run's policy before the friction change and its final one, frozen, "
+        "at the final friction (does adapting pay?)",
+    )
+    p.add_argument(
+        "--adaptation-w3",
+        type=float_list,
+        default=None,
+        metavar="W,W,...",
+        help="also the adaptation check as a control, once per W: both policies with w3 set to W "
+        "(e.g. 0.15, the band's top, the best common drive at friction 0.1 and 1), so the table "
+        "shows what the steering gains' adaptation alone is worth, and its mean rewards the reward "
+        "landscape over w3 with the learned steering",
+    )
+    add_config_flags(p)
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("sweep", help="robust-steering sweep: 45 deg off, both sides, seeds")
+    p.add_argument(
+        "--conditions",
+        default="mu1.0,mu0.1,switch1.0to0.1,switch0.1to1.0",
+        help="muF (constant friction F) or switchFtoG (friction switch and re-target), comma-separated",
+    )
+    p.add_argument(
+        "--frictions", type=float_list, default=None, metavar="MU,MU,...", help="a grid: muF for each F"
+    )
+    p.add_argument(
+        "--offsets",
+        type=float_list,
+        default=None,
+        metavar="D,D,...",
+        help="signed start offsets from the target (deg); default +-offset-deg",
+    )
+    p.add_argument("--seeds", type=int, default=5, help="number of seeds (0..N-1); x2 sides")
+    p.add_argument("--offset-deg", type=finite_float, default=45.0)
+    p.add_argument(
+        "--run-duration",
+        type=finite_float,
+        default=1000.0,
+        help="seconds judged (after the switch, for switch conditions)",
+    )
+    p.add_argument(
+        "--switch-s", type=finite_float, default=500.0, help="time of the friction switch + re-target"
+    )
+    add_engine_flags(p)
+    p.add_argument("--out", metavar="FILE.json", help="write raw results")
+    add_config_flags(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("experiment", help="experiments as files: list, run (local pool or Ray), report")
+    esub = p.add_subparsers(dest="experiment_command", required=True)
+    e = esub.add_parser("list", help="the shipped experiments")
+    e.add_argument("--verbose", action="store_true", help="also the file of each")
+    e.set_defaults(func=cmd_experiment_list)
+    e = esub.add_parser("run", help="run an experiment (resumable: finished runs are kept)")
+    e.add_argument("experiment", metavar="FILE.toml|NAME", help="an experiment file, or a shipped name")
+    e.add_argument("--out", default=None, metavar="DIR", help="the experiment folder (default DIR/NAME)")
+    add_engine_flags(e, runs_dir_alias=False)
+    e.set_defaults(func=cmd_experiment_run)
+    e = esub.add_parser("report", help="statistics (and figures) of an experiment folder")
+    e.add_argument("folder", metavar="DIR")
+    e.add_argument("--json", action="store_true", help="one JSON object")
+    e.add_argument("--no-figures", action="store_true", help="skip the figures")
+    e.set_defaults(func=cmd_experiment_report)
+
+    p = sub.add_parser("replay", help="re-run a run folder (config + recorded friction changes), compare")
+    p.add_argument("run_dir", metavar="RUN_DIR")
+    p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, metavar="DIR", help="where the replay goes")
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser(
+        "gait", help="open-loop gait across frictions: speed, turn, wave amplitude, energy, reward, slip"
+    )
+    p.add_argument("--frictions", type=float_list, default=SCAN_FRICTIONS, metavar="MU,MU,...")
+    p.add_argument(
+        "--differences",
+        type=float_list,
+        default=SCAN_DIFFERENCES,
+        metavar="D,D,...",
+        help="left-minus-right drive differences around 0.5",
+    )
+    p.add_argument("--common", type=float_list, default=SCAN_COMMON, metavar="U,U,...", help="common drives")
+    p.add_argument("--seconds", type=finite_float, default=30.0, help="measured after settling (sim s)")
+    p.add_argument("--settle-s", type=finite_float, default=5.0, help="left out at the start (sim s)")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    p.add_argument("--json", action="store_true", help='one JSON object {"rows": [...]} instead of the table')
+    p.add_argument(
+        "--wander",
+        action="store_true",
+        help="also: how far the straight crawl's heading wanders under the exploration noise "
+        '(per friction, seeds 0-1; JSON key "wander")',
+    )
+    p.add_argument(
+        "--wander-seconds", type=finite_float, default=150.0, help="length of each wander run (sim s)"
+    )
+    p.add_argument(
+        "--step",
+        type=drive_step,
+        default=None,
+        metavar="D",
+        help="also: the answer to a common-drive step from 0.5 to 0.5 + D over 30 s (reward, speed, "
+        'sum tau^2; per friction; JSON key "step"), when a higher drive pays',
+    )
+    add_config_flags(p)
+    p.set_defaults(func=cmd_gait)
+
+    p = sub.add_parser("serve", help="the live dashboard (FastAPI + viser) with a training run")
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="bind address of the API and viser (default loopback; others need a token)",
+    )
+    p.add_argument("--port", type=int, default=8000, help="dashboard / API port (default 8000)")
+    p.add_argument("--viser-port", type=int, default=8080, help="viser 3D scene port (default 8080)")
+    p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, metavar="DIR")
+    p.add_argument("--no-autostart", action="store_true", help="start idle instead of training")
+    p.add_argument(
+        "--token", default=None, help="bearer token for state-changing requests (or env SNAKECPG_TOKEN)"
+    )
+    add_config_flags(p)  # the config of the runs the dashboard starts
+    p.set_defaults(func=cmd_serve)
+    return parser
