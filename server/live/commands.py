@@ -33,6 +33,16 @@ class _CommandBase:
     reply: Future | None = field(default=None, kw_only=True, repr=False)
     created_s: float = field(default_factory=_now, kw_only=True, repr=False)
 
+    def answer(self, result: object) -> None:
+        """Give the sender its answer (if it asked for one and has none yet)."""
+        if self.reply is not None and not self.reply.done():
+            self.reply.set_result(result)
+
+    def fail(self, exc: BaseException) -> None:
+        """Give the sender an error instead (if it asked for an answer and has none yet)."""
+        if self.reply is not None and not self.reply.done():
+            self.reply.set_exception(exc)
+
 
 @dataclass
 class SetFriction(_CommandBase):

@@ -1,15 +1,14 @@
 """The training worker: the one thread that owns MuJoCo and the Trainer.
 
-The worker runs control steps, paced so that sim time tracks wall time x ``speed`` (or as fast as
-possible, :mod:`server.live.pacing`), applies the commands that the web side put on its queue between two
-steps, keeps a :class:`~server.live.status.Status` and the :class:`~server.live.status.Curves` that any thread
-may read, and publishes to the 3D view at fixed wall-clock rates (never per step): poses ~30 Hz
-(:mod:`server.live.frames`), the trail ~4 Hz; the curves are taken ~2 Hz.
+It runs control steps paced so that sim time tracks wall time x ``speed`` (:mod:`~server.live.pacing`),
+applies the commands the web side queued between two steps, keeps the status and curves any thread
+may read (:mod:`~server.live.status`), and publishes to the 3D view at fixed wall-clock rates, never
+per step: poses ~30 Hz (:mod:`~server.live.frames`), the trail ~4 Hz; the curves are taken ~2 Hz.
 
 Why the publishing happens here and not in a web thread: ``mj_step`` releases the GIL, and every
 re-acquire waits for whichever Python thread holds it. A busy web thread would collapse the training
-loop's speed; keeping the web side idle and doing the (cheap, ~0.2 ms) viewer updates in this thread,
-a few dozen times per second, keeps the loop near its headless speed.
+loop's speed; doing the cheap (~0.2 ms) viewer updates in this thread, a few dozen times a second,
+keeps the loop near its headless speed.
 """
 
 from __future__ import annotations
@@ -174,16 +173,14 @@ class TrainingWorker(threading.Thread):
                 return
 
     def _apply(self, command: Command) -> None:
-        reply = command.reply
         try:
             result = self._dispatch(command)
         except Exception as exc:
-            if reply is not None and not reply.done():
-                reply.set_exception(exc)
+            command.fail(exc)
             return
         self._update_snapshot()  # first, so a status read after the reply sees the change
-        if reply is not None and result is not None and not reply.done():
-            reply.set_result(result)
+        if result is not None:
+            command.answer(result)
 
     def _dispatch(self, command: Command) -> dict[str, Any] | None:
         """Apply one command; its answer, or None when it comes later (a friction change)."""
@@ -241,14 +238,12 @@ class TrainingWorker(threading.Thread):
                 command = self.commands.get_nowait()
             except queue.Empty:
                 break
-            if command.reply is not None and not command.reply.done():
-                command.reply.set_exception(CommandError(reason))
+            command.fail(CommandError(reason))
 
     def _fail_awaiting(self, reason: str) -> None:
         """Answer the friction changes still waiting for their step with an error."""
         for command, _ in self._awaiting_step:
-            if command.reply is not None and not command.reply.done():
-                command.reply.set_exception(CommandError(reason))
+            command.fail(CommandError(reason))
         self._awaiting_step.clear()
 
     # ------------------------------------------------------------------ runs
@@ -332,8 +327,7 @@ class TrainingWorker(threading.Thread):
             self._end_run(t.state)
         self._update_snapshot(rec)
         for command, reply in replies:  # after the snapshot, so a status read after the reply sees it
-            if command.reply is not None and not command.reply.done():
-                command.reply.set_result(reply)
+            command.answer(reply)
 
     def _record(self, rec: StepRecord, now: float) -> None:
         self.history.append(curve_row(rec))

@@ -65,7 +65,11 @@ def record_cli() -> dict[str, Any]:
                 continue
             key = " ".join(action.option_strings) or action.dest
             default = action.default if action.default is not argparse.SUPPRESS else "SUPPRESS"
-            flags[key] = {"default": repr(default), "choices": repr(action.choices), "nargs": repr(action.nargs)}
+            flags[key] = {
+                "default": repr(default),
+                "choices": repr(action.choices),
+                "nargs": repr(action.nargs),
+            }
         out[name or "snakecpg"] = flags
 
     walk(make_parser(), "")
@@ -75,7 +79,9 @@ def record_cli() -> dict[str, Any]:
 def record_digests() -> dict[str, Any]:
     from learning.study import load_study, shipped
 
-    return {name: [load_study(path).digest(), len(load_study(path).runs())] for name, path in shipped().items()}
+    return {
+        name: [load_study(path).digest(), len(load_study(path).runs())] for name, path in shipped().items()
+    }
 
 
 def record(out: Path) -> None:
@@ -178,7 +184,9 @@ def compare(before: Path, after: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m server.tools.identity", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m server.tools.identity", description=__doc__.split("\n")[0]
+    )
     sub = parser.add_subparsers(dest="what", required=True)
     sub.add_parser("record", help="record the run, schema, flags and digests").add_argument("dir", type=Path)
     p = sub.add_parser("compare", help="compare two records")
