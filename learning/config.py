@@ -20,24 +20,12 @@ import functools
 import json
 import math
 import tomllib
-import types
-import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    StrictBool,
-    StrictInt,
-    StrictStr,
-    TypeAdapter,
-    ValidationError,
-    create_model,
-)
+from pydantic import Field, TypeAdapter, ValidationError
 
 from learning.agent import CriticConfig, LearnerConfig
 from sim.coupled import CoupledConfig, MuscleConfig
@@ -94,7 +82,7 @@ def check_friction(value: Any) -> float:
 
 
 @dataclass(frozen=True)
-class ExperimentConfig:
+class RunConfig:
     """One continuing training run (paper Sec. 4)."""
 
     duration_s: float = 3000.0
@@ -163,7 +151,7 @@ class ExperimentConfig:
 
     def frozen_policy(
         self, weights: tuple[float, ...] | list[float], friction: float, seed: int, duration_s: float
-    ) -> ExperimentConfig:
+    ) -> RunConfig:
         """This config as a no-learning evaluation run of ``duration_s``: the actor weights ``weights``
         frozen (the exploration noise still on), an aligned start, constant ``friction``, no target
         changes (the adaptation check and the heading-wander scan)."""
@@ -185,8 +173,12 @@ class ExperimentConfig:
         return self.target_heading_deg if self.initial_heading_deg is None else self.initial_heading_deg
 
 
+ExperimentConfig = RunConfig
+"""The old name of :class:`RunConfig`, kept for users' imports (an *experiment* is now a grid of runs)."""
+
+
 CONFIG_CLASSES = (
-    ExperimentConfig,
+    RunConfig,
     CoupledConfig,
     SnakeModelConfig,
     CPGConfig,
@@ -275,7 +267,7 @@ def from_dict(cls: type, data: Any, path: str = "") -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"{path or 'config'}: must be a table, got {data!r}")
     data = dict(data)
-    if cls is ExperimentConfig:
+    if cls is RunConfig:
         for name in SCHEDULE_FIELDS:
             if isinstance(data.get(name), str):
                 data[name] = parse_schedule(data[name], name)
@@ -321,7 +313,7 @@ _INERT_LEARNER_FIELDS: dict[str, Callable[[dict[str, Any]], bool]] = {
 untouched config, so one field's test may read another that is left out too)."""
 
 
-def identity_dict(cfg: ExperimentConfig) -> dict[str, Any]:
+def identity_dict(cfg: RunConfig) -> dict[str, Any]:
     """:func:`to_dict` less the fields that were added after runs existed and that change nothing at
     their inert value: what an experiment's digest hashes, so adding such a field does not turn
     every experiment folder made before it into "another version" of its experiment. Those are the
@@ -371,94 +363,14 @@ def nest(flat: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-# ------------------------------------------------------------------ the fields, for flags and bodies
-@dataclass(frozen=True)
-class ConfigField:
-    """One leaf field of the configuration tree."""
-
-    path: str
-    """Dotted name, e.g. ``learner.sigma`` (as in TOML tables and experiment grids)."""
-    annotation: Any
-    """The field's type annotation, e.g. ``float`` or ``tuple[float, float]``."""
-    default: Any
-    doc: str
-    """The field's docstring (empty if it has none)."""
-    table: str
-    """Dotted name of the table holding it ("" for the top level)."""
+# The fields for flags and request bodies live in learning/config_schema.py, which imports this module;
+# their names here are looked up on first use (PEP 562), so either module may be imported first.
+_SCHEMA_NAMES = frozenset({"ConfigField", "config_fields", "field_docs", "is_schedule", "patch_model"})
 
 
-@functools.cache
-def field_docs(cls: type) -> dict[str, str]:
-    """Field name -> docstring of the config dataclass ``cls`` (as pydantic reads them)."""
-    schema = _adapter(cls).json_schema()
-    return {name: prop.get("description", "") for name, prop in schema.get("properties", {}).items()}
+def __getattr__(name: str) -> Any:
+    if name in _SCHEMA_NAMES:
+        from learning import config_schema
 
-
-def config_fields(cls: type = ExperimentConfig, table: str = "") -> list[ConfigField]:
-    """Every leaf field of the configuration tree under ``cls``, depth first, in declaration order."""
-    hints = typing.get_type_hints(cls)
-    docs = field_docs(cls)
-    out: list[ConfigField] = []
-    for f in dataclasses.fields(cls):
-        path = f"{table}.{f.name}" if table else f.name
-        annotation = hints[f.name]
-        if dataclasses.is_dataclass(annotation):
-            out.extend(config_fields(annotation, path))
-            continue
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        out.append(ConfigField(path, annotation, default, " ".join(docs.get(f.name, "").split()), table))
-    return out
-
-
-def is_schedule(annotation: Any) -> bool:
-    """Whether ``annotation`` is a schedule's, a tuple of (time, value) pairs."""
-    return annotation == tuple[tuple[float, float], ...]
-
-
-_STRICT_SCALARS = {
-    bool: StrictBool,
-    int: StrictInt,
-    str: StrictStr,
-    float: Annotated[float, Field(strict=True)],
-}
-
-
-def _strict(annotation: Any) -> Any:
-    """``annotation`` with every scalar made strict (a request body's "3" is not the number 3)."""
-    if annotation in _STRICT_SCALARS:
-        return _STRICT_SCALARS[annotation]
-    origin = typing.get_origin(annotation)
-    args = typing.get_args(annotation)
-    if origin is tuple:
-        return tuple[tuple(a if a is Ellipsis else _strict(a) for a in args)]
-    if origin in (typing.Union, types.UnionType):
-        return typing.Union[tuple(_strict(a) for a in args)]  # noqa: UP007 - built from a tuple
-    return annotation
-
-
-@functools.cache
-def patch_model(cls: type = ExperimentConfig) -> type[BaseModel]:
-    """A pydantic model of a partial ``cls``: every field optional, nested tables partial too.
-
-    It documents (in OpenAPI) and type-checks a request that overrides some fields;
-    ``model_dump(exclude_unset=True)`` gives the overrides for :func:`merge`, and :func:`from_dict`
-    then checks the whole config.
-    """
-    hints = typing.get_type_hints(cls)
-    docs = field_docs(cls)
-    fields: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):
-        annotation = hints[f.name]
-        if dataclasses.is_dataclass(annotation):
-            kind: Any = patch_model(annotation)
-        else:
-            kind = _strict(annotation)
-            if is_schedule(annotation):
-                kind = kind | Annotated[str, Field(strict=True, max_length=2000)]
-        fields[f.name] = (kind | None, Field(None, description=docs.get(f.name) or None))
-    return create_model(
-        f"{cls.__name__}Patch",
-        __config__=ConfigDict(extra="forbid", allow_inf_nan=False),
-        __doc__=f"Fields of {cls.__name__} to override; any left out keep the server's values.",
-        **fields,
-    )
+        return getattr(config_schema, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
