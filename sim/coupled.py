@@ -3,7 +3,7 @@
 The paper (Sec. 3) treats robot + CPG as one dynamical system that the learner controls through the
 two tonic drives (u_LN, u_RN). :class:`CoupledSystem` is that system: ``advance(u_ln, u_rn)`` holds the
 drives for one control interval, stepping the CPG and the physics together, and returns what happened
-over the interval.
+over the interval. The compiled loop it runs per physics step is :mod:`sim.coupled_kernel`'s.
 
 Sign conventions (see README):
 
@@ -46,27 +46,22 @@ from sim.model import SnakeModelConfig, build_mjcf
 
 @dataclass(frozen=True)
 class MuscleConfig:
-    """Gains of the muscle law eq. (1). Torques in N m, angles in rad.
-
-    Chosen from a scan over the friction range (README "How the gait's gains were chosen"): with the
-    earlier 0.5 / 0.3 the muscles could not bend the mid-body against the wheels' sideways grip at
-    friction >= 0.7, and steering weakened and then reversed as the floor got grippier.
-    """
+    """Gains of the muscle law eq. (1), chosen over the friction range
+    (docs/design-choices.md#muscle-gains). Torques in N m, angles in rad."""
 
     k_m: float = 1.6
-    """K_m: gain of the active term on MN_L - MN_R (N m per unit MN output). Strong enough that the
-    travelling wave reaches the tail up to friction 1 (every joint >= 0.1 rad)."""
+    """K_m: gain of the active term on MN_L - MN_R (N m per unit of MN output)
+    (docs/design-choices.md#muscle-gains)."""
     k_s: float = 0.96
-    """K_s: stiffness gain, multiplied by the co-contraction MN_L + MN_R + S_i (N m / rad). With
-    K_s / K_m = 0.6 more left drive turns left at every friction from 0.05 to 2; a stiffer ratio
-    (1.2 and above) reversed the steering on slippery floors."""
+    """K_s: stiffness gain (N m/rad per unit of MN output), multiplied by the co-contraction
+    MN_L + MN_R + S_i (docs/design-choices.md#muscle-gains)."""
     tonic_stiffness: float = 0.6
-    """S_i: tonic stiffness, the same for every joint (in MN-output units). It holds the mean body
-    shape straight: with 0.1 the symmetric gait spun at friction 0.2-0.4."""
+    """S_i: tonic stiffness, the same for every joint (in MN-output units); it holds the mean body
+    shape straight (docs/design-choices.md#muscle-gains)."""
     k_d: float = 0.0
-    """K_d: damping (N m s / rad), integrated explicitly (from the velocity before the step). The
-    damping the gait needs (0.32) lives in ``SnakeModelConfig.joint_damping`` instead, the same
-    -K_d dq/dt torque integrated implicitly by MuJoCo: explicitly, 0.1 already diverged."""
+    """K_d: damping (N m s/rad) computed explicitly, from the velocity before the step; the gait's
+    damping is ``system.model.joint_damping`` instead, integrated implicitly
+    (docs/design-choices.md#joint-damping)."""
 
     def __post_init__(self) -> None:
         for name in ("k_m", "k_s", "tonic_stiffness", "k_d"):
@@ -80,13 +75,16 @@ class CoupledConfig:
     """Everything that defines the CPG-coupled system."""
 
     model: SnakeModelConfig = field(default_factory=SnakeModelConfig)
+    """The snake's MuJoCo model: its dimensions and numerics."""
     cpg: cpg_mod.CPGConfig = field(default_factory=cpg_mod.CPGConfig)
+    """Ekeberg's CPG chain."""
     muscle: MuscleConfig = field(default_factory=MuscleConfig)
+    """The gains of the muscle law eq. (1)."""
     control_interval_s: float = 0.1
-    """How long one action (u_LN, u_RN) is held; a whole number of physics steps."""
+    """How long one action (u_LN, u_RN) is held (s); a whole number of physics steps."""
     cpg_substeps: int = 2
-    """CPG steps per physics step (CPG step = timestep / cpg_substeps). A 2 ms CPG step at time scale
-    2 is Ekeberg's network at 1 ms: frequency within 1.5 % of a 0.5 ms reference."""
+    """CPG steps per physics step: the CPG step is ``model.timestep_s / cpg_substeps``
+    (docs/design-choices.md#cpg-step)."""
 
     def __post_init__(self) -> None:
         if not (self.control_interval_s > 0 and self.control_interval_s < float("inf")):

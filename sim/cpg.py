@@ -66,16 +66,17 @@ class CPGConfig:
     n_segments: int = 100
     """Segments in the chain (paper: 100)."""
     reach: int = 5
-    """Each neuron projects to the segments within +-reach of its own (normalised per target)."""
+    """Each neuron projects to the segments within +-reach of its own (weights normalised per target)."""
     time_scale: float = 2.0
-    """Factor k multiplying every time constant; divides every frequency by exactly k. Ekeberg's
-    network runs at 1.7-5.5 Hz, fast for a 1 m robot; k = 2 gives about 1.8 Hz at drive 0.5."""
+    """Factor k multiplying every time constant of Ekeberg's network, which divides every frequency by
+    k: 2 gives about 1.8 Hz at drive 0.5 (docs/design-choices.md#cpg-time-scale)."""
     head_extra_drive: float = 0.2
-    """Extra brainstem drive on the first segments; sets the head-to-tail direction of the wave."""
+    """Extra brainstem drive on the first ``head_extra_segments`` segments; it sets the head-to-tail
+    direction of the wave."""
     head_extra_segments: int = 10
     """Number of head segments that get ``head_extra_drive``."""
     warmup_s: float = 12.0
-    """CPG-only simulated time at reset, so that the chain's phases have locked (>= 5 k s)."""
+    """CPG-only simulated time at reset (s), so that the chain's phases have locked (>= 5 k s)."""
     warmup_drive: float = 0.5
     """Symmetric drive during warm-up: the policy's mean drive with zero weights (eqs. 11-12)."""
 

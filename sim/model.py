@@ -1,7 +1,6 @@
 """The wheeled snake robot as a MuJoCo model, built in code from a dataclass of dimensions.
 
-Geometry (paper Sec. 2.1, Fig. 1; the figure's inset with the link properties was lost, so the values
-below are our choice, see README "What the paper leaves open"):
+Geometry (paper Sec. 2.1, Fig. 1; the sizes are our choice, docs/design-choices.md#link-and-wheel-dimensions):
 
 * ``n_links`` rigid links in a row along the body axis, link 0 is the head. In the straight pose the
   head points along the body's local +x and the tail extends toward -x.
@@ -32,49 +31,43 @@ class SnakeModelConfig:
     """Dimensions and numerics of the snake model. Units are SI (m, kg, s, rad)."""
 
     n_links: int = 10
-    """Number of rigid links (paper: 10). Joints are ``n_links - 1``."""
+    """Number of rigid links (paper: 10); the joints are ``n_links - 1``."""
     link_length_m: float = 0.1
-    """Length of one link along the body axis; also the distance between neighbouring joints."""
+    """Length of one link along the body axis (m), also the distance between neighbouring joints
+    (docs/design-choices.md#link-and-wheel-dimensions)."""
     link_radius_m: float = 0.015
-    """Radius of the capsule drawn for a link (visual and inertia only; links do not collide)."""
+    """Radius of the capsule drawn for a link (m; for its look and inertia only: links do not collide)."""
     link_mass_kg: float = 0.2
-    """Mass of one link, excluding its wheels."""
+    """Mass of one link without its wheels (kg)."""
     wheel_radius_m: float = 0.025
-    """Wheel radius."""
+    """Wheel radius (m)."""
     wheel_width_m: float = 0.006
-    """Wheels are capsules with their axis along the axle: ``wheel_width_m`` is the length of the
-    capsule's cylindrical part. MuJoCo's plane-capsule collider aligns the contact frame with the
-    capsule axis, so the friction pyramid's edges point along the axle and the rolling direction
-    whatever the snake's heading. Sphere wheels get a world-aligned contact frame: with the pyramidal
-    cone a snake heading diagonally turned ~40 deg toward an axis (measured), and the isotropic
-    elliptic cone costs 4x more at friction 1."""
+    """Length of the cylindrical part of each wheel, a capsule whose axis lies along the axle (m), so
+    that the contact frame follows the axle whatever the heading
+    (docs/design-choices.md#capsule-wheels-and-the-friction-cone)."""
     wheel_mass_kg: float = 0.01
-    """Mass of one wheel."""
+    """Mass of one wheel (kg)."""
     wheel_track_half_m: float = 0.028
-    """Lateral distance of each wheel centre from the link's axis."""
+    """Lateral distance of each wheel centre from the link's axis (m)."""
     wheel_position: float = 0.5
     """Where each link's axle sits, as a fraction of the link length behind its front end (0.5: the
     link's centre)."""
     wheel_armature: float = 1e-5
     """Rotor inertia added to each wheel hinge (kg m^2); keeps the wheel spin well conditioned."""
     joint_range_rad: float = 1.5707963267948966
-    """Symmetric limit of each yaw joint (+-90 deg)."""
+    """Symmetric limit of each yaw joint (rad; +-90 deg)."""
     joint_damping: float = 0.32
     """Damping of the yaw joints (N m s/rad): eq. (1)'s K_d dq/dt term, integrated implicitly by
-    MuJoCo (stable at this strength, where the explicit K_d diverged). With 0.25 the heading of the
-    noisy symmetric crawl wandered twice as fast at friction 0.4-0.5 (10 s turn rates up to 4.4 deg/s
-    RMS against 1.7) and the learner lost the target there; 0.35 with K_m 1.5 stopped the wave short
-    of the tail at friction 1 (README "How the gait's gains were chosen")."""
+    MuJoCo (docs/design-choices.md#joint-damping)."""
     joint_armature: float = 1e-4
     """Rotor inertia added to each yaw joint (kg m^2)."""
     timestep_s: float = 0.004
-    """Physics timestep (s). Validated against a 0.25 ms reference (tests/test_coupled.py,
-    test_timestep_matches_a_fine_reference; README)."""
+    """Physics timestep (s) of MuJoCo's implicitfast integrator (docs/design-choices.md#physics-timestep)."""
     friction: float = 1.0
     """Initial Coulomb friction coefficient between wheels and floor."""
     friction_cone: str = "pyramidal"
-    """MuJoCo friction cone ("pyramidal" or "elliptic"); see ``wheel_width_m`` for why pyramidal with
-    axle-aligned capsule wheels is both isotropic and cheap."""
+    """MuJoCo's friction cone, "pyramidal" or "elliptic"
+    (docs/design-choices.md#capsule-wheels-and-the-friction-cone)."""
 
     def __post_init__(self) -> None:
         if self.friction_cone not in ("elliptic", "pyramidal"):
