@@ -1,7 +1,9 @@
 """The CPG-actor-critic learner: critic with TD(lambda) (eqs. 2-5), Gaussian actor (eqs. 10-12)
 with policy-gradient eligibility traces (eqs. 6-8).
 
-The agent never resets: the paper's task is one continuing run in a changing environment.
+The agent never resets: the paper's task is one continuing run in a changing environment. The
+critic's basis, :class:`CriticConfig` and :class:`GaussianGridBasis`, is :mod:`learning.critic`'s
+(importable from here too).
 """
 
 from __future__ import annotations
@@ -19,121 +21,78 @@ class LearnerConfig:
     """Hyper-parameters of the actor-critic. Time-step quantities are per control interval."""
 
     gamma: float = 0.995
-    """gamma, eq. (2): discount per control interval (a 20 s horizon). 0.98 (5 s) before: at friction
-    0.1 a higher common drive pays in speed only 4-6 s after its torque, so with 0.98 a +0.1 step was
-    worth -0.80 there though it earns more in steady state (``snakecpg gait --step``; README robustness,
-    item 10)."""
+    """gamma, eq. (2): discount per control interval, 0.995 being a 20 s horizon
+    (docs/design-choices.md#discount-gamma)."""
     lam: float = 0.7
-    """lambda, eqs. (4), (7): trace decay. 0.9 before the friction range; on the stronger gait's probe
-    grid (5 frictions x 2 starts x 2 seeds, 800 s) sigma 0.025 with lambda 0.9 steered 13 of 20,
-    with 0.7 18 of 20 (README "Making the learner robust", item 6)."""
+    """lambda, eqs. (4), (7): decay of the eligibility traces per control interval
+    (docs/design-choices.md#exploration-noise-and-trace-decay)."""
     actor_bias_lam: float | None = 0.995
-    """lambda of w3's eligibility trace alone, eq. (7) (None: ``lam``, the paper's one trace). A
-    higher common drive costs torque at once and pays in speed seconds later (``snakecpg gait
-    --step``), which the shared 0.3 s trace does not reach; with 0.995 (about 10 s, with gamma
-    0.995) w3 follows the pay. None before: the adaptation check 4 of 10, 8 of 10 with this (README
-    robustness, item 10)."""
+    """lambda of w3's eligibility trace alone, eq. (7), 0.995 being about 10 s with gamma 0.995
+    (None: ``lam``, the paper's one trace) (docs/design-choices.md#trace-of-w3)."""
     steering_gain_max: float = 0.006
-    """Upper end of the bound on the steering gain w2 - w1 (per unit of the policy's s1, deg): after
-    each eq. (8) step (w1, w2) is projected onto ``steering_gain_min`` <= w2 - w1 <= this, moving
-    both by the same amount so w1 + w2 keeps its value (0: no bound at either end, the paper's rule).
-    The snake turns fastest per unit of drive difference at friction 0.4-0.5, so the heading loop
-    oscillates there from a gain of about 0.01, yet the learner's gradient, with a 0.3 s trace, sees
-    only the first correction of a swing and pushed the gain on to 0.01-0.018 in 3 of 12
-    steering-grid runs at friction 0.5; with the bound 12 of 12. Elsewhere the learned gains stay
-    at or below it (at most 0.0069 at friction 0.05, 0.0047 at 0.1-2; README robustness, item 11)."""
+    """Upper end of the bound on the steering gain w2 - w1 (per deg of the policy's s1): after each
+    eq. (8) step (w1, w2) is projected onto ``steering_gain_min`` <= w2 - w1 <= this, keeping
+    w1 + w2 (0: no bound at either end, the paper's rule) (docs/design-choices.md#steering-gain-bound)."""
     steering_gain_min: float | None = 0.0
     """Lower end of that bound on w2 - w1 (per deg; None: minus ``steering_gain_max``, the symmetric
-    bound, bit for bit); only with a bound (``steering_gain_max`` > 0). 0 is a sign prior: the gait
-    scan measures that more left drive turns left at every friction (``snakecpg gait``, tested), so a
-    gain of the other sign only ever steers away, and with one the heading 180 deg off the target is
-    a stable state whose reward is flat (cos e - 1): at friction 0.05 a snake that drifted 140 deg
-    off in its first 80 s, while its gain was still about 0, learned a wrong-sign gain there and
-    stayed facing away (steering grid: 10 of 12 at friction 0.05 with None, 12 of 12 with 0; README
-    robustness, item 12). The learner still learns the gain's size from 0."""
+    bound), used only with a bound (``steering_gain_max`` > 0); 0 is a sign prior
+    (docs/design-choices.md#steering-gain-sign-prior)."""
     critic_lr: float = 0.05
-    """alpha_v, eq. (5)."""
+    """alpha_v, eq. (5): the critic's learning rate."""
     actor_lr: float = 2e-7
-    """alpha_pi, eq. (8), for the steering gains w1, w2 (s1 in the policy's units, see s1_scale)."""
+    """alpha_pi, eq. (8), for the steering gains w1, w2 (s1 in the policy's units, see ``s1_scale``)."""
     actor_bias_lr: float = 2e-6
-    """alpha_pi for w3 (the common drive offset); the paper uses one rate for all three. 2e-7 (the
-    steering gains' rate) before: w3 then moved by about 0.001 in 2000 s, 100x less than the paper's
-    (README robustness, item 10)."""
+    """alpha_pi, eq. (8), for w3, the common drive offset; the paper uses one rate for all three
+    weights (docs/design-choices.md#rate-of-w3)."""
     sigma: float = 0.025
-    """sigma, eq. (10): standard deviation of the exploration noise on each drive (fixed). 0.05
-    before the friction range: the stronger gait turns up to 7x faster per unit of drive
-    difference at friction 0.4 than at 0.05 or 2, and 0.05 made its heading wander more (item 6)."""
+    """sigma, eq. (10): standard deviation of the exploration noise on each drive, fixed
+    (docs/design-choices.md#exploration-noise-and-trace-decay)."""
     s1_scale: float = 180.0 / math.pi
-    """Units of s1 in the policy mean, eqs. (11)-(12): degrees by default (the paper's weight sizes,
-    about 0.015, fit a per-degree s1)."""
+    """Factor from s1 in rad to the policy's units in eqs. (11)-(12): 180/pi, degrees
+    (docs/design-choices.md#s1-in-the-policy)."""
     s1_clip: float = 15.0
-    """Saturation of s1 in the policy, in the policy's units (deg). Beyond about 15 deg the drive
-    difference saturates anyway; a large one-signed s1 would make w1, w2 act as bias weights that
-    soak up the torque-saving gradient meant for w3, and their random split then steered the wrong
-    way in probes (45 deg starts)."""
+    """Saturation of s1 in the policy, in the policy's units (deg)
+    (docs/design-choices.md#s1-in-the-policy)."""
     s1_average_steps: int = 5
     """The policy's s1 is the circular mean of the last this many control steps' s1 (1: the
-    instantaneous s1 of eqs. (11)-(12)). The critic always sees the instantaneous s1. s1 wiggles
-    with the gait (about 2 deg at 1.8 Hz); fed back at gain 0.01 per deg at friction 0.05 the wiggle
-    doubled sum tau^2. 5 steps (0.5 s) pass a tenth of it (README robustness, item 9)."""
+    instantaneous s1 of eqs. (11)-(12)); the critic always sees the instantaneous s1
+    (docs/design-choices.md#averaged-s1-in-the-policy)."""
     drive_offset: float = 0.5
     """The constant 0.5 of eqs. (11)-(12)."""
     drive_min: float = 0.35
-    """Lower end of the band the policy's mean drive is projected into (see :func:`bound_drive`)."""
+    """Lower end of the band the policy's mean drives are projected into, keeping their difference
+    (``bound_drive``) (docs/design-choices.md#drive-band)."""
     drive_max: float = 0.65
-    """Upper end of that band. 0.35-0.65 keeps both drives inside the CPG's oscillating range
-    (0.2-1.0) with room for the noise, and the drive difference within 0.3, beyond which the snake's
-    turn rate at friction 1 falls and then reverses (measured, README)."""
+    """Upper end of that band (docs/design-choices.md#drive-band)."""
     actor_warmup_s: float = 20.0
-    """Critic-only time at the start of a run before the actor's weights move."""
+    """Critic-only time at the start of a run before the actor's weights move (s)."""
     actor_delta_baseline_steps: float = 20.0
-    """Time constant (control intervals) of a running mean of delta that the actor subtracts from
-    delta in eq. (8); 0 turns it off (the paper's rule). The running mean is the one before this
-    step's delta, so it is independent of this step's noise and the gradient stays unbiased. Without
-    it a critic that has not yet learned the reward's level (or, after a friction change, its new
-    one) makes delta one-signed, and eq. (8) random-walks the steering gains by about +-0.004 in
-    20 s, enough to give them the wrong sign (README "Making the learner robust", item 8)."""
+    """Time constant (control intervals) of a running mean of delta, taken before this step's delta,
+    that the actor subtracts from delta in eq. (8); 0 turns it off, the paper's rule
+    (docs/design-choices.md#delta-baseline)."""
     actor_bias_delta_baseline_steps: float | None = None
     """Time constant (control intervals) of a running mean of delta for w3 alone, like
     ``actor_delta_baseline_steps`` but with gain 1 / min(steps seen, this), so it starts as the
-    plain mean (None: w3 shares that one, the default, bit for bit as before the field; 0: none for
-    w3). Measured, not adopted (README robustness, item 13): w3's trace decays by gamma *
-    ``actor_bias_lam`` = 0.99 per step (about 10 s), and a baseline that forgets faster than the
-    trace cancels most of w3's gradient, for it is built from the very deltas that the noise still
-    in the trace has raised or lowered: it removes sum_j b_j (0.99)^j of the signal (b_j its
-    weights), 84 % with the shared 20 steps, 33 % with 200, 17 % with 500 (a test measures it).
-    A slower one lets w3 follow its gradient 4-5x faster, but also the slow swings of delta: with
-    500, w3 crossed most of the drive band within 200 s at friction 1 in 3 of 10 seeds, and the
-    adaptation check scored 7 of 10 (6 with the shared one); with 1000 (no start-up mean) the
-    critic's slowly falling level walked w3 to the band's edge within 100-300 s."""
+    plain mean (None: w3 shares that one; 0: none for w3) (docs/design-choices.md#delta-baseline-of-w3)."""
     common_drive_projection: bool = False
-    """How w3 meets the drive band (see :func:`bound_drive`). False (the default): the exact, zero
-    gradient of the common part while the common drive is shifted into the band, so a w3 that has
-    run past the band's edge stays there. True: w3's eligibility is the common noise's even while
-    shifted, and after each eq. (8) step w3 is projected onto [``drive_min``, ``drive_max``] minus
-    ``drive_offset``, so it cannot run off and can come back (tested). The default w3 stays well
-    inside (at most 0.053 against 0.15 in the paper's runs); with the faster w3 of
-    ``actor_bias_delta_baseline_steps`` it did, and parked there without this (README robustness,
-    item 13). The steering gains keep the zero common gradient either way."""
+    """How w3 meets the drive band: False gives the common part its exact, zero gradient while the
+    common drive is shifted into the band; True gives w3 the common noise's gradient even then and
+    projects w3 onto [``drive_min``, ``drive_max``] minus ``drive_offset`` after each eq. (8) step
+    (docs/design-choices.md#common-drive-projection)."""
     torque_cost: float = 0.25
-    """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s; the paper writes 1 with torques in
-    units it does not give). With c = 1 and these muscle gains the energy term (0.47 at friction 1)
-    outweighs the forward speed (0.36 m/s), so straight crawling earns -0.25 per step; the pressure to
-    lower both drives then leaked into w1, w2 and made 5 of 40 steering-sweep runs fail.
-    c = 0.25 is the paper's reward with torques in units of 2 N m."""
+    """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s); 0.25 is the paper's weight 1
+    with torques in units of 2 N m (docs/design-choices.md#energy-weight)."""
     reward_off_target_speed: bool = True
-    """Eq. (9) with |y-dot_1| replaced by |(min(x-dot_1, 0), y-dot_1)|: the same while the head moves
-    toward the target, the head's whole speed while it moves away, so r = v (cos e - 1) there instead
-    of v (cos e - |sin e|). As written (False: the paper's eq. (9)), eq. (9) has a local maximum at a
-    heading error of 180 deg (-v, against -1.41 v at 135 deg): a snake facing exactly away earns more
-    than one turning back, and a wrong-sign steering gain that holds it there is rewarded (README
-    "Making the learner robust", item 7: the steering grid 56 of 60 with it, 52 without)."""
+    """Eq. (9) with |y-dot_1| replaced by |(min(x-dot_1, 0), y-dot_1)|, so that the head's whole
+    speed counts while it moves away from the target, r = v (cos e - 1) there (False: eq. (9) as
+    written) (docs/design-choices.md#off-target-speed-in-the-reward)."""
     learning: bool = True
-    """False freezes every weight (the no-learning comparison run); noise is still applied."""
+    """False freezes every weight (the no-learning comparison run); the noise is still applied."""
     initial_weights: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Actor weights (w1, w2, w3) at t = 0 (paper: all 0). Set to evaluate a learned policy frozen
-    (with ``learning`` false), as ``snakecpg reproduce`` does for the adaptation check."""
+    """Actor weights (w1, w2, w3) at t = 0 (paper: all 0); set them, with ``learning`` false, to
+    evaluate a learned policy frozen, as ``snakecpg reproduce`` does for the adaptation check."""
     critic: CriticConfig = field(default_factory=CriticConfig)
+    """The critic's basis."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -288,10 +247,10 @@ class ActorCritic:
         The noise u - mean is drawn around the *bounded* mean and always reaches the CPG. Inside the
         band the eligibility eq. (6) is the exact gradient of ln pi. When the bound is active:
         the drive *difference* is passed straight through (its exact gradient is zero when
-        saturated, which left a wrong-sign policy stuck for good in probes: the snake parked
-        pointing backwards), while the *common* part gets its exact, zero gradient (else w3 would run
-        off without bound while the drive sits at the band's edge). With ``common_drive_projection``
-        w3 gets the common noise's gradient even then and is projected onto the band instead.
+        saturated, which would leave a wrong-sign policy stuck: docs/design-choices.md#drive-band),
+        while the *common* part gets its exact, zero gradient (else w3 would run off without bound
+        while the drive sits at the band's edge). With ``common_drive_projection`` w3 gets the
+        common noise's gradient even then and is projected onto the band instead.
         """
         cfg = self.cfg
         self._next_features = next_features

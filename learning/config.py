@@ -1,4 +1,6 @@
-"""Experiment configuration: frozen dataclasses, validated by pydantic from TOML, JSON or flags.
+"""The configuration of a training run: frozen dataclasses, validated by pydantic from TOML, JSON or
+flags. :class:`RunConfig` is one run's whole config (``ExperimentConfig``, its old name, is an alias:
+an *experiment* is now a grid of runs).
 
 There is one validator, :func:`from_dict`. pydantic checks what the dataclasses' annotations say:
 types (no strings or booleans where a number goes, no floats where an integer goes), finite numbers,
@@ -7,10 +9,11 @@ invariants (ranges, consistency between fields) in ``__post_init__``, so a confi
 is checked too. Every failure becomes one :class:`ConfigError` naming the field, e.g.
 ``learner.sigma: out of range: -0.1`` or ``unknown key(s): learner.sigmaa``.
 
-The same fields give the command line's flags (:func:`config_fields`, used by ``server/cli.py``)
-and the API's new-run body (:func:`patch_model`, used by ``server/api.py``); the field docstrings
-become their help texts. The friction range, which the config, the trainer and the API each need,
-is :data:`Friction`, checked by :func:`check_friction`.
+The same fields give the command line's flags (``config_fields``) and the API's new-run body
+(``patch_model``), both in :mod:`learning.config_schema` and importable from here; the field
+docstrings become their help texts. The friction range, which the config, the trainer and the API
+each need, is :data:`Friction`, checked by :func:`check_friction`. A config's plain-data forms are
+:func:`to_dict` (config.json) and :func:`identity_dict` (what an experiment's digest hashes).
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ from typing import Annotated, Any
 
 from pydantic import Field, TypeAdapter, ValidationError
 
-from learning.agent import CriticConfig, LearnerConfig
+from learning.agent import LearnerConfig
+from learning.critic import CriticConfig
 from sim.coupled import CoupledConfig, MuscleConfig
 from sim.cpg import CPGConfig
 from sim.model import SnakeModelConfig
@@ -83,7 +87,8 @@ def check_friction(value: Any) -> float:
 
 @dataclass(frozen=True)
 class RunConfig:
-    """One continuing training run (paper Sec. 4)."""
+    """The config of one continuing training run (paper Sec. 4): its length, seed and schedules, what
+    it logs, the CPG-coupled robot and the learner."""
 
     duration_s: float = 3000.0
     """Simulated time of the run (s)."""
@@ -102,7 +107,7 @@ class RunConfig:
     """Write one metrics.csv row every this many control steps."""
     pose_log: bool = True
     """Write the pose log (pose.bin: the configuration at every control step; motoneurons.bin), which
-    the dashboard's timeline replays (:mod:`learning.pose_log`)."""
+    the dashboard's timeline replays (``learning/pose_log.py``)."""
     pose_mn_every: int = 2
     """Log the motoneuron outputs every this many control steps (motoneurons.bin)."""
     system: CoupledConfig = field(default_factory=CoupledConfig)

@@ -15,41 +15,39 @@ import numpy as np
 
 @dataclass(frozen=True)
 class CriticConfig:
-    """Basis functions of the critic V(s1..s4): a normalised Gaussian network on a grid.
+    """Basis functions of the critic V(s): a normalised Gaussian network on a grid over s1..s4, an
+    optional additive basis over s5 and a constant bias feature (docs/design-choices.md#critic-basis).
 
-    Each feature gets ``n`` centres spread evenly over ``[lo, hi]``; the value is clipped to that range
-    first. The grid's normalised activations are the product of per-feature normalised Gaussians (the
-    normalisation of a full grid factorises), so evaluating the 12 x 5 x 5 x 5 units costs one outer
-    product. A constant bias feature lets the critic track the mean reward quickly (a grid unit only
-    sees its share of each TD update).
+    Each feature gets ``n`` centres spread evenly over ``[lo, hi]`` (s1's around the whole circle);
+    the value is clipped to that range first. The grid's normalised activations are the product of
+    per-feature normalised Gaussians (the normalisation of a full grid factorises), so evaluating the
+    12 x 5 x 5 x 5 units costs one outer product.
     """
 
     s1_centres: int = 12
-    """s1 (heading error) is an angle: its centres are spread evenly around the whole circle and the
-    Gaussians use the wrapped angular distance, so V is smooth across +-180 deg and has a slope
-    toward the target from every heading (a clipped range left V flat beyond its ends)."""
+    """Number of centres for s1 (heading error), spread evenly around the whole circle; the
+    Gaussians use the wrapped angular distance, so V is smooth across +-180 deg
+    (docs/design-choices.md#critic-basis)."""
     s2_centres: int = 5
-    """Number of centres for s2."""
+    """Number of centres for s2 (summed |joint angle|)."""
     s2_range_rad: tuple[float, float] = (0.0, 3.0)
-    """s2 (summed |joint angle|) range."""
+    """Range of s2, the summed |joint angle| (rad)."""
     s3_centres: int = 5
-    """Number of centres for s3."""
+    """Number of centres for s3 (summed left MN output)."""
     s3_range: tuple[float, float] = (0.0, 30.0)
-    """s3 (summed left MN output) range."""
+    """Range of s3, the summed left MN output (MN-output units)."""
     s4_centres: int = 5
-    """Number of centres for s4."""
+    """Number of centres for s4 (summed right MN output)."""
     s4_range: tuple[float, float] = (0.0, 30.0)
-    """s4 (summed right MN output) range."""
+    """Range of s4, the summed right MN output (MN-output units)."""
     width: float = 1.0
-    """Gaussian standard deviation in units of the centre spacing."""
+    """Gaussian standard deviation, in units of the centre spacing."""
     bias_feature: bool = True
-    """Add a constant feature (the critic's bias)."""
+    """Add a constant feature, the critic's bias (docs/design-choices.md#critic-basis)."""
     speed_centres: int = 0
-    """Centres of an extra, additive basis over s5, the body's forward speed along the target (the
-    links' centroid velocity over the last control interval, m/s): V = grid(s1..s4) + g(s5) + bias.
-    0 leaves it out (the paper's critic, on s1..s4 only). A probe of the friction range (with w3's
-    rate 10x): the aligned hold 15 of 15, the steering grid 54 of 60 against 56; not adopted (README
-    "Making the learner robust", item 10)."""
+    """Centres of an extra, additive basis over s5, the body's forward speed along the target (m/s):
+    V = grid(s1..s4) + g(s5) + bias; 0 leaves it out, the paper's critic
+    (docs/design-choices.md#critic-speed-basis)."""
     speed_range_mps: tuple[float, float] = (-1.0, 2.0)
     """s5 range (m/s): the centres are spread evenly over it and s5 is clipped to it."""
 
