@@ -4,6 +4,7 @@
 :class:`learning.config.RunConfig`) with its type, default and docstring; ``server/cli.py`` makes one
 flag of each. :func:`patch_model` is a pydantic model of a partial config, every field optional,
 which documents and type-checks the API's new-run body. The field docstrings become both help texts.
+Every name here is importable from :mod:`learning.config` too, where it was before.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ class ConfigField:
     annotation: Any
     """The field's type annotation, e.g. ``float`` or ``tuple[float, float]``."""
     default: Any
+    """The field's default value."""
     doc: str
     """The field's docstring (empty if it has none)."""
     table: str
