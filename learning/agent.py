@@ -76,8 +76,8 @@ class LearnerConfig:
     plain mean (None: w3 shares that one; 0: none for w3) (docs/design-choices.md#delta-baseline-of-w3)."""
     common_drive_projection: bool = False
     """How w3 meets the drive band: False gives the common part its exact, zero gradient while the
-    common drive is shifted into the band; True gives w3 the common noise's gradient even then and
-    projects w3 onto [``drive_min``, ``drive_max``] minus ``drive_offset`` after each eq. (8) step
+    common drive is shifted into the band; True gives w3 the common noise's gradient then too and
+    projects w3 onto the band, less ``drive_offset``, after each eq. (8) step
     (docs/design-choices.md#common-drive-projection)."""
     torque_cost: float = 0.25
     """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s); 0.25 is the paper's weight 1

@@ -1,0 +1,53 @@
+"""The config's names and docs: old import paths still work, RunConfig's serialised form does not
+name its class, and every field has a help text whose design-notes pointer resolves."""
+
+import json
+import re
+from pathlib import Path
+
+import learning.agent
+import learning.config
+import learning.config_schema
+import learning.critic
+import sim.coupled
+import sim.coupled_kernel
+from learning.config import ExperimentConfig, RunConfig, config_fields, identity_dict, to_dict
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+POINTER = re.compile(r"docs/design-choices\.md#([\w-]+)")
+
+
+def github_slug(heading: str) -> str:
+    """GitHub's anchor of a Markdown heading: lower case, punctuation but '-' and '_' dropped,
+    spaces to '-'."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_old_names_still_import():
+    assert ExperimentConfig is RunConfig
+    assert learning.agent.CriticConfig is learning.critic.CriticConfig
+    assert learning.agent.GaussianGridBasis is learning.critic.GaussianGridBasis
+    assert sim.coupled.head_centre_velocity is sim.coupled_kernel.head_centre_velocity
+    assert sim.coupled.NATIVE_MJ_STEP is sim.coupled_kernel.NATIVE_MJ_STEP
+    for name in ("ConfigField", "config_fields", "field_docs", "is_schedule", "patch_model"):
+        assert getattr(learning.config, name) is getattr(learning.config_schema, name)
+
+
+def test_serialised_config_does_not_name_its_class():
+    cfg = RunConfig()
+    for doc in (to_dict(cfg), identity_dict(cfg)):
+        text = json.dumps(doc)
+        assert "RunConfig" not in text and "ExperimentConfig" not in text
+    assert to_dict(cfg) == to_dict(ExperimentConfig())
+
+
+def test_every_field_has_help_and_its_pointers_resolve():
+    anchors = set()
+    for name in ("design-choices.md", "design-choices-fields.md"):
+        path = DOCS / name
+        if path.exists():
+            anchors |= {github_slug(h) for h in re.findall(r"^#+ (.*)$", path.read_text(), re.M)}
+    for f in config_fields():
+        assert f.doc, f"{f.path} has no docstring (its --help and API description)"
+        for anchor in POINTER.findall(f.doc):
+            assert anchor in anchors, f"{f.path}: no heading for docs/design-choices.md#{anchor}"
