@@ -1,4 +1,6 @@
-"""Experiment configuration: frozen dataclasses, validated by pydantic from TOML, JSON or flags.
+"""The configuration of a training run: frozen dataclasses, validated by pydantic from TOML, JSON or
+flags. :class:`RunConfig` is one run's whole config (``ExperimentConfig``, its old name, is an alias:
+an *experiment* is now a grid of runs).
 
 There is one validator, :func:`from_dict`. pydantic checks what the dataclasses' annotations say:
 types (no strings or booleans where a number goes, no floats where an integer goes), finite numbers,
@@ -7,10 +9,11 @@ invariants (ranges, consistency between fields) in ``__post_init__``, so a confi
 is checked too. Every failure becomes one :class:`ConfigError` naming the field, e.g.
 ``learner.sigma: out of range: -0.1`` or ``unknown key(s): learner.sigmaa``.
 
-The same fields give the command line's flags (:func:`config_fields`, used by ``server/cli.py``)
-and the API's new-run body (:func:`patch_model`, used by ``server/api.py``); the field docstrings
-become their help texts. The friction range, which the config, the trainer and the API each need,
-is :data:`Friction`, checked by :func:`check_friction`.
+The same fields give the command line's flags (``config_fields``) and the API's new-run body
+(``patch_model``), both in :mod:`learning.config_schema` and importable from here; the field
+docstrings become their help texts. The friction range, which the config, the trainer and the API
+each need, is :data:`Friction`, checked by :func:`check_friction`. A config's plain-data forms are
+:func:`to_dict` (config.json) and :func:`identity_dict` (what an experiment's digest hashes).
 """
 
 from __future__ import annotations
@@ -20,26 +23,15 @@ import functools
 import json
 import math
 import tomllib
-import types
-import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    StrictBool,
-    StrictInt,
-    StrictStr,
-    TypeAdapter,
-    ValidationError,
-    create_model,
-)
+from pydantic import Field, TypeAdapter, ValidationError
 
-from learning.agent import CriticConfig, LearnerConfig
+from learning.agent import LearnerConfig
+from learning.critic import CriticConfig
 from sim.coupled import CoupledConfig, MuscleConfig
 from sim.cpg import CPGConfig
 from sim.model import SnakeModelConfig
@@ -94,8 +86,9 @@ def check_friction(value: Any) -> float:
 
 
 @dataclass(frozen=True)
-class ExperimentConfig:
-    """One continuing training run (paper Sec. 4)."""
+class RunConfig:
+    """The config of one continuing training run (paper Sec. 4): its length, seed and schedules, what
+    it logs, the CPG-coupled robot and the learner."""
 
     duration_s: float = 3000.0
     """Simulated time of the run (s)."""
@@ -114,7 +107,7 @@ class ExperimentConfig:
     """Write one metrics.csv row every this many control steps."""
     pose_log: bool = True
     """Write the pose log (pose.bin: the configuration at every control step; motoneurons.bin), which
-    the dashboard's timeline replays (:mod:`learning.pose_log`)."""
+    the dashboard's timeline replays (``learning/pose_log.py``)."""
     pose_mn_every: int = 2
     """Log the motoneuron outputs every this many control steps (motoneurons.bin)."""
     system: CoupledConfig = field(default_factory=CoupledConfig)
@@ -163,7 +156,7 @@ class ExperimentConfig:
 
     def frozen_policy(
         self, weights: tuple[float, ...] | list[float], friction: float, seed: int, duration_s: float
-    ) -> ExperimentConfig:
+    ) -> RunConfig:
         """This config as a no-learning evaluation run of ``duration_s``: the actor weights ``weights``
         frozen (the exploration noise still on), an aligned start, constant ``friction``, no target
         changes (the adaptation check and the heading-wander scan)."""
@@ -185,8 +178,12 @@ class ExperimentConfig:
         return self.target_heading_deg if self.initial_heading_deg is None else self.initial_heading_deg
 
 
+ExperimentConfig = RunConfig
+"""The old name of :class:`RunConfig`, kept for users' imports (an *experiment* is now a grid of runs)."""
+
+
 CONFIG_CLASSES = (
-    ExperimentConfig,
+    RunConfig,
     CoupledConfig,
     SnakeModelConfig,
     CPGConfig,
@@ -275,7 +272,7 @@ def from_dict(cls: type, data: Any, path: str = "") -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"{path or 'config'}: must be a table, got {data!r}")
     data = dict(data)
-    if cls is ExperimentConfig:
+    if cls is RunConfig:
         for name in SCHEDULE_FIELDS:
             if isinstance(data.get(name), str):
                 data[name] = parse_schedule(data[name], name)
@@ -321,7 +318,7 @@ _INERT_LEARNER_FIELDS: dict[str, Callable[[dict[str, Any]], bool]] = {
 untouched config, so one field's test may read another that is left out too)."""
 
 
-def identity_dict(cfg: ExperimentConfig) -> dict[str, Any]:
+def identity_dict(cfg: RunConfig) -> dict[str, Any]:
     """:func:`to_dict` less the fields that were added after runs existed and that change nothing at
     their inert value: what an experiment's digest hashes, so adding such a field does not turn
     every experiment folder made before it into "another version" of its experiment. Those are the
@@ -371,94 +368,14 @@ def nest(flat: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-# ------------------------------------------------------------------ the fields, for flags and bodies
-@dataclass(frozen=True)
-class ConfigField:
-    """One leaf field of the configuration tree."""
-
-    path: str
-    """Dotted name, e.g. ``learner.sigma`` (as in TOML tables and experiment grids)."""
-    annotation: Any
-    """The field's type annotation, e.g. ``float`` or ``tuple[float, float]``."""
-    default: Any
-    doc: str
-    """The field's docstring (empty if it has none)."""
-    table: str
-    """Dotted name of the table holding it ("" for the top level)."""
+# The fields for flags and request bodies live in learning/config_schema.py, which imports this module;
+# their names here are looked up on first use (PEP 562), so either module may be imported first.
+_SCHEMA_NAMES = frozenset({"ConfigField", "config_fields", "field_docs", "is_schedule", "patch_model"})
 
 
-@functools.cache
-def field_docs(cls: type) -> dict[str, str]:
-    """Field name -> docstring of the config dataclass ``cls`` (as pydantic reads them)."""
-    schema = _adapter(cls).json_schema()
-    return {name: prop.get("description", "") for name, prop in schema.get("properties", {}).items()}
+def __getattr__(name: str) -> Any:
+    if name in _SCHEMA_NAMES:
+        from learning import config_schema
 
-
-def config_fields(cls: type = ExperimentConfig, table: str = "") -> list[ConfigField]:
-    """Every leaf field of the configuration tree under ``cls``, depth first, in declaration order."""
-    hints = typing.get_type_hints(cls)
-    docs = field_docs(cls)
-    out: list[ConfigField] = []
-    for f in dataclasses.fields(cls):
-        path = f"{table}.{f.name}" if table else f.name
-        annotation = hints[f.name]
-        if dataclasses.is_dataclass(annotation):
-            out.extend(config_fields(annotation, path))
-            continue
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        out.append(ConfigField(path, annotation, default, " ".join(docs.get(f.name, "").split()), table))
-    return out
-
-
-def is_schedule(annotation: Any) -> bool:
-    """Whether ``annotation`` is a schedule's, a tuple of (time, value) pairs."""
-    return annotation == tuple[tuple[float, float], ...]
-
-
-_STRICT_SCALARS = {
-    bool: StrictBool,
-    int: StrictInt,
-    str: StrictStr,
-    float: Annotated[float, Field(strict=True)],
-}
-
-
-def _strict(annotation: Any) -> Any:
-    """``annotation`` with every scalar made strict (a request body's "3" is not the number 3)."""
-    if annotation in _STRICT_SCALARS:
-        return _STRICT_SCALARS[annotation]
-    origin = typing.get_origin(annotation)
-    args = typing.get_args(annotation)
-    if origin is tuple:
-        return tuple[tuple(a if a is Ellipsis else _strict(a) for a in args)]
-    if origin in (typing.Union, types.UnionType):
-        return typing.Union[tuple(_strict(a) for a in args)]  # noqa: UP007 - built from a tuple
-    return annotation
-
-
-@functools.cache
-def patch_model(cls: type = ExperimentConfig) -> type[BaseModel]:
-    """A pydantic model of a partial ``cls``: every field optional, nested tables partial too.
-
-    It documents (in OpenAPI) and type-checks a request that overrides some fields;
-    ``model_dump(exclude_unset=True)`` gives the overrides for :func:`merge`, and :func:`from_dict`
-    then checks the whole config.
-    """
-    hints = typing.get_type_hints(cls)
-    docs = field_docs(cls)
-    fields: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):
-        annotation = hints[f.name]
-        if dataclasses.is_dataclass(annotation):
-            kind: Any = patch_model(annotation)
-        else:
-            kind = _strict(annotation)
-            if is_schedule(annotation):
-                kind = kind | Annotated[str, Field(strict=True, max_length=2000)]
-        fields[f.name] = (kind | None, Field(None, description=docs.get(f.name) or None))
-    return create_model(
-        f"{cls.__name__}Patch",
-        __config__=ConfigDict(extra="forbid", allow_inf_nan=False),
-        __doc__=f"Fields of {cls.__name__} to override; any left out keep the server's values.",
-        **fields,
-    )
+        return getattr(config_schema, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
