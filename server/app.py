@@ -32,7 +32,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.staticfiles import StaticFiles
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 
-from learning.config import ConfigError, ExperimentConfig, from_dict, merge, to_dict
+from learning.config import ConfigError, RunConfig, from_dict, merge, to_dict
 from server.api import ROUTERS
 from server.api.deps import ServerState
 from server.api.errors import validation_error
@@ -69,7 +69,7 @@ class Settings:
     viser_port: int = 8080
     runs_dir: Path = Path("runs")
     base_config: dict[str, Any] = field(default_factory=dict)
-    """Overrides of the paper's ExperimentConfig (e.g. from --config FILE.toml) for every run."""
+    """Overrides of the paper's RunConfig (e.g. from --config FILE.toml) for every run."""
     autostart: bool = True
     token: str | None = field(default=None, repr=False)
     speed: float | None = 1.0
@@ -124,7 +124,7 @@ def create_app(settings: Settings) -> FastAPI:
             f"pass --token or set {TOKEN_ENV}"
         )
     try:
-        base_config = from_dict(ExperimentConfig, settings.base_config)
+        base_config = from_dict(RunConfig, settings.base_config)
     except ConfigError as exc:
         raise ValueError(f"config error: {exc}") from None
     base_dict = to_dict(base_config)
@@ -133,8 +133,8 @@ def create_app(settings: Settings) -> FastAPI:
     if allowed is None and is_loopback(settings.host):
         allowed = (*LOOPBACK_NAMES, settings.host.strip("[]"))
 
-    def make_config(overrides: dict[str, Any]) -> ExperimentConfig:
-        return from_dict(ExperimentConfig, merge(settings.base_config, overrides))
+    def make_config(overrides: dict[str, Any]) -> RunConfig:
+        return from_dict(RunConfig, merge(settings.base_config, overrides))
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

@@ -11,7 +11,8 @@ import typing
 
 import pytest
 
-from learning.config import ConfigError, config_fields
+from learning.config import ConfigError
+from learning.config_schema import config_fields
 from server.cli import build_config, join_negative_values, make_parser
 
 

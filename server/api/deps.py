@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 from server.live.worker import TrainingWorker
 from server.store import runs
 from server.store.experiments import ExperimentProcesses
@@ -38,7 +38,7 @@ class ServerState:
     """The app's shared objects (one per app)."""
 
     settings: Settings
-    make_config: Callable[[dict[str, Any]], ExperimentConfig]
+    make_config: Callable[[dict[str, Any]], RunConfig]
     """The config of a new run: the server's base config with these overrides (ConfigError if bad)."""
     base_config_dict: dict[str, Any]
     views: ViewRegistry

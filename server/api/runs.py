@@ -13,7 +13,8 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, Field, create_model
 
-from learning.config import ConfigError, ExperimentConfig, merge, patch_model
+from learning.config import ConfigError, RunConfig, merge
+from learning.config_schema import patch_model
 from learning.states import RunState
 from server.api.control import ask
 from server.api.deps import LiveWorker, State, TokenChecked, find_run, is_live
@@ -27,8 +28,8 @@ router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 NewRunRequest = create_model(
     "NewRunRequest",
-    __base__=patch_model(ExperimentConfig),
-    __doc__="Fields of the new run's ExperimentConfig (every one optional, nested tables partial); the "
+    __base__=patch_model(RunConfig),
+    __doc__="Fields of the new run's RunConfig (every one optional, nested tables partial); the "
     "rest come from the server's config. ``config`` may hold overrides too (nested tables), as before.",
     config=(
         dict[str, Any] | None,

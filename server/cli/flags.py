@@ -16,17 +16,8 @@ import math
 import re
 import typing
 
-from learning.config import (
-    ConfigError,
-    ConfigField,
-    ExperimentConfig,
-    config_fields,
-    from_dict,
-    is_schedule,
-    load_toml,
-    merge,
-    nest,
-)
+from learning.config import ConfigError, RunConfig, from_dict, load_toml, merge, nest
+from learning.config_schema import ConfigField, config_fields, is_schedule
 
 DEFAULT_RUNS_DIR = "runs"
 CONFIG_DEST = "config:"
@@ -45,10 +36,10 @@ def config_overrides(args: argparse.Namespace) -> dict:
     return merge(data, nest(flags))
 
 
-def build_config(args: argparse.Namespace) -> ExperimentConfig:
+def build_config(args: argparse.Namespace) -> RunConfig:
     """The config of :func:`config_overrides`. Raises :class:`ConfigError` naming the bad field,
     before any simulation starts."""
-    return from_dict(ExperimentConfig, config_overrides(args))
+    return from_dict(RunConfig, config_overrides(args))
 
 
 # ---------------------------------------------------------------------- values

@@ -12,7 +12,7 @@ import time
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 
 MAX_SPEED_FACTOR = 1000.0
 """Largest accepted real-time factor for paced speeds; above what one core can do anyway."""
@@ -73,7 +73,7 @@ class SetSpeed(_CommandBase):
 class NewRun(_CommandBase):
     """End the current run cleanly (summary.json) and start one with ``config``."""
 
-    config: ExperimentConfig
+    config: RunConfig
 
 
 @dataclass

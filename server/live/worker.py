@@ -23,7 +23,7 @@ from concurrent.futures import Future
 from pathlib import Path
 from typing import Any, assert_never
 
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 from learning.experiment import StepRecord, Trainer
 from learning.states import RunState
 from server.live.commands import Command, CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed, Shutdown
@@ -46,7 +46,7 @@ class TrainingWorker(threading.Thread):
     def __init__(
         self,
         runs_dir: str | Path,
-        base_config: ExperimentConfig,
+        base_config: RunConfig,
         publisher: Publisher | None = None,
         autostart: bool = True,
         speed: float | None = 1.0,
@@ -247,7 +247,7 @@ class TrainingWorker(threading.Thread):
         self._awaiting_step.clear()
 
     # ------------------------------------------------------------------ runs
-    def _start_run(self, cfg: ExperimentConfig) -> bool:
+    def _start_run(self, cfg: RunConfig) -> bool:
         """Start a run with ``cfg``; False (and the reason in the status's error) if that failed."""
         self._starting = True
         self._update_snapshot()

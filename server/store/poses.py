@@ -20,7 +20,7 @@ from typing import Literal
 
 import numpy as np
 
-from learning.config import ConfigError, ExperimentConfig, from_dict
+from learning.config import ConfigError, RunConfig, from_dict
 from learning.experiment import BodyPose
 from learning.pose_log import PoseLog, PoseLogError
 from learning.run_folder import even_indices, read_events
@@ -73,7 +73,7 @@ class RunPoses:
             )
         try:
             doc = json.loads((self.run_dir / "config.json").read_text())
-            self.cfg: ExperimentConfig = from_dict(ExperimentConfig, doc.get("config", {}))
+            self.cfg: RunConfig = from_dict(RunConfig, doc.get("config", {}))
             self.log = PoseLog(self.run_dir)
         except (OSError, ValueError, ConfigError, PoseLogError) as exc:
             raise NoPoseLog(f"run {self.run_id}: its pose log cannot be read ({exc})") from None

@@ -36,7 +36,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from learning.bench import time_training
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 from server.tools.browser import CHROMIUM, CHROMIUM_ARGS, require_chromium
 from server.tools.served import get_json, post, served_rtf, start_server, stop_server, wait_status
 from server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
@@ -44,7 +44,7 @@ from server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_
 
 def headless_rtf(sim_s: float = 20.0) -> float:
     """Real-time factor of a headless Trainer (this process, logging to a temporary folder)."""
-    cfg = ExperimentConfig()
+    cfg = RunConfig()
     with tempfile.TemporaryDirectory() as runs_dir:
         time_training(cfg, 0.2, runs_dir)  # compile / load the numba kernels outside the timing
         return sim_s / time_training(cfg, sim_s, runs_dir)

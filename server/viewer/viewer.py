@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 from learning.pose_log import PoseLogError
 from server.live.frames import Frame, make_frame
 from server.live.history import TrailBuffer
@@ -56,7 +56,7 @@ class ViserViewer:
     timeline views that ``views`` (set through ``PUT /api/views/<key>``) asks for."""
 
     def __init__(
-        self, server: viser.ViserServer, base_config: ExperimentConfig, views: ViewRegistry | None = None
+        self, server: viser.ViserServer, base_config: RunConfig, views: ViewRegistry | None = None
     ) -> None:
         self.server = server
         self.scene = SnakeScene(server, base_config.system.model, base_config.system.cpg.n_segments)
