@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 import tomllib
+from collections import Counter
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -122,11 +123,9 @@ def _run_states(path: Path, doc: dict[str, Any], alive: bool) -> dict[str, str]:
     return out
 
 
-def _progress(states: dict[str, str]) -> dict[str, int]:
-    counts = {"finished": 0, "failed": 0, "running": 0, "pending": 0, "interrupted": 0}
-    for state in states.values():
-        counts[state] = counts.get(state, 0) + 1
-    return counts
+def _progress(states: dict[str, str]) -> Counter[str]:
+    """How many runs are in each state (0 for a state none is in)."""
+    return Counter(states.values())
 
 
 def describe(path: Path, procs: ExperimentProcesses) -> dict[str, Any]:
