@@ -1,13 +1,17 @@
 """The README's picture of the dashboard: the real server, a paper run training, headless chromium.
 
 Starts ``snakecpg serve`` on free ports with a temporary runs folder (the paper's run starts at once),
-lets it train (at max speed, past the friction drop), opens the dashboard in Debian's chromium, waits
-until the 3D view shows the snake and the weight curves have points, saves a PNG and stops the server::
+lets it train at max speed until sim time ``--until-s`` (past the friction drop at 1000 s: about a
+minute on 2 cores), opens the dashboard in Debian's chromium (1400 x 900 by default), waits until
+the 3D view and the weight curves have drawn, saves a PNG down to the curves' time axis and stops the
+server::
 
     .venv/bin/python server/tools/screenshot.py docs/img/dashboard.png
 
-The picture is palette-quantised (Pillow) so that it stays small enough for a README (about 200 kB
-at 1400 x 900). Never downloads a browser: it drives ``/usr/bin/chromium``.
+(or ``python -m server.tools.screenshot``). The picture is palette-quantised with Pillow so that it
+stays small enough for a README (about 180 kB). Never downloads a browser: it drives
+``/usr/bin/chromium``. viser's notice that WebGL runs in software (headless chromium has no GPU) is
+hidden from the picture.
 """
 
 from __future__ import annotations
