@@ -42,11 +42,8 @@ def test_serialised_config_does_not_name_its_class():
 
 
 def test_every_field_has_help_and_its_pointers_resolve():
-    anchors = set()
-    for name in ("design-choices.md", "design-choices-fields.md"):
-        path = DOCS / name
-        if path.exists():
-            anchors |= {github_slug(h) for h in re.findall(r"^#+ (.*)$", path.read_text(), re.M)}
+    text = (DOCS / "design-choices.md").read_text()
+    anchors = {github_slug(h) for h in re.findall(r"^#+ (.*)$", text, re.M)}
     for f in config_fields():
         assert f.doc, f"{f.path} has no docstring (its --help and API description)"
         for anchor in POINTER.findall(f.doc):
