@@ -5,7 +5,7 @@ two tonic drives (u_LN, u_RN). :class:`CoupledSystem` is that system: ``advance(
 drives for one control interval, stepping the CPG and the physics together, and returns what happened
 over the interval. The compiled loop it runs per physics step is :mod:`sim.coupled_kernel`'s.
 
-Sign conventions (see README):
+Sign conventions (docs/design-choices.md#sign-conventions):
 
 * Link angles phi are measured counter-clockwise about +z (MuJoCo's yaw), so a joint angle
   q_i = phi_{i+1} - phi_i is positive when link i+1 is rotated counter-clockwise relative to link i.
