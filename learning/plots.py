@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learning.run_folder import read_events, read_metrics  # noqa: F401 - also imported from here
+from learning.run_folder import TRAJECTORY_PLOT, WEIGHTS_PLOT, read_events, read_metrics
 
 
 def write_plots(run_dir: Path) -> list[Path]:
@@ -40,7 +40,7 @@ def write_plots(run_dir: Path) -> list[Path]:
             ax.axvline(tc, color="tab:red", ls="--", lw=1)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    weights_path = run_dir / "weights.png"
+    weights_path = run_dir / WEIGHTS_PLOT
     fig.savefig(weights_path, dpi=110)
     plt.close(fig)
 
@@ -74,7 +74,7 @@ def write_plots(run_dir: Path) -> list[Path]:
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    traj_path = run_dir / "trajectory.png"
+    traj_path = run_dir / TRAJECTORY_PLOT
     fig.savefig(traj_path, dpi=110)
     plt.close(fig)
     return [weights_path, traj_path]

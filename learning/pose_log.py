@@ -29,8 +29,9 @@ from typing import Any
 
 import numpy as np
 
-POSE_FILE = "pose.bin"
-MN_FILE = "motoneurons.bin"
+from learning.run_folder import MOTONEURONS_FILE as MN_FILE
+from learning.run_folder import POSE_FILE
+
 POSE_MAGIC = b"SNKPOSE1"
 MN_MAGIC = b"SNKMNEU1"
 FORMAT = 1

@@ -1,17 +1,22 @@
-"""A run's folder on disk: written incrementally while the run goes, read back by plots and replays.
+"""A run's folder on disk: written incrementally while the run goes, read back by plots, replays,
+experiments and the server. This module owns the folder's file names (the constants below) and
+every reader.
 
 ``DIR/<run_id>/``:
 
-* ``config.json``: the resolved config, seed, package versions (written first);
-* ``metrics.csv``: one row per control step (``log_every``), :data:`METRIC_COLUMNS`; rows are
-  collected as whole lines and written in one call at least every :data:`FLUSH_INTERVAL_S` of wall
-  time, so the file only ever ends at a line boundary (a kill cannot tear a row);
-* ``events.jsonl``: run start, friction and target changes, interventions, failure, end (flushed
-  per event);
-* ``pose.bin``, ``motoneurons.bin``: the pose log (:mod:`learning.pose_log`), flushed with
-  metrics.csv;
-* ``summary.json``: written at the end (see :meth:`learning.experiment.Trainer.summary`);
-* ``weights.png``, ``trajectory.png``: the paper's Figs. 5 and 6 (:mod:`learning.plots`).
+* :data:`CONFIG_FILE` ``config.json``: the resolved config, seed, package versions (written first);
+* :data:`METRICS_FILE` ``metrics.csv``: one row per control step (``log_every``),
+  :data:`METRIC_COLUMNS`; rows are collected as whole lines and written in one call at least every
+  :data:`FLUSH_INTERVAL_S` of wall time, so the file only ever ends at a line boundary (a kill
+  cannot tear a row);
+* :data:`EVENTS_FILE` ``events.jsonl``: run start, friction and target changes, interventions,
+  failure, end (flushed per event);
+* :data:`POSE_FILE` ``pose.bin``, :data:`MOTONEURONS_FILE` ``motoneurons.bin``: the pose log
+  (:mod:`learning.pose_log`), flushed with metrics.csv;
+* :data:`SUMMARY_FILE` ``summary.json``: written at the end (see
+  :meth:`learning.training.Trainer.summary`);
+* :data:`WEIGHTS_PLOT` ``weights.png``, :data:`TRAJECTORY_PLOT` ``trajectory.png``: the paper's
+  Figs. 5 and 6 (:mod:`learning.plots`).
 """
 
 from __future__ import annotations
@@ -24,11 +29,29 @@ from collections.abc import Sequence
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from learning.pose_log import PoseLogWriter
+if TYPE_CHECKING:
+    from learning.pose_log import PoseLogWriter
+
+CONFIG_FILE = "config.json"
+METRICS_FILE = "metrics.csv"
+EVENTS_FILE = "events.jsonl"
+SUMMARY_FILE = "summary.json"
+POSE_FILE = "pose.bin"
+MOTONEURONS_FILE = "motoneurons.bin"
+WEIGHTS_PLOT = "weights.png"
+TRAJECTORY_PLOT = "trajectory.png"
+LOG_FILES = (METRICS_FILE, EVENTS_FILE, CONFIG_FILE, SUMMARY_FILE)
+"""The run's logs (text)."""
+POSE_FILES = (POSE_FILE, MOTONEURONS_FILE)
+"""The pose log (binary, :mod:`learning.pose_log`)."""
+PLOT_FILES = (WEIGHTS_PLOT, TRAJECTORY_PLOT)
+"""The figures drawn when the run ends (:func:`learning.plots.write_plots`)."""
+RUN_FILES = (*LOG_FILES, *POSE_FILES, *PLOT_FILES)
+"""Every file a run folder can hold."""
 
 METRIC_COLUMNS = (
     "t_s",
@@ -71,6 +94,20 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def config_document(run_id: str, cfg: Any) -> dict[str, Any]:
+    """What config.json holds: the run id, the seed, the whole config (``cfg``, a run config), the
+    package versions and the UTC start time."""
+    from learning.config import to_dict
+
+    return {
+        "run_id": run_id,
+        "seed": cfg.seed,
+        "config": to_dict(cfg),
+        "versions": package_versions(),
+        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
 def new_run_id(seed: int) -> str:
     """A sortable, unique run id: UTC time, seed, and 4 random hex digits (not from the run's RNG)."""
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
@@ -83,17 +120,19 @@ class RunFolder:
     def __init__(self, runs_dir: Path, run_id: str, config_doc: dict[str, Any]) -> None:
         self.path = Path(runs_dir) / run_id
         self.path.mkdir(parents=True, exist_ok=False)
-        (self.path / "config.json").write_text(json.dumps(config_doc, indent=2) + "\n")
+        (self.path / CONFIG_FILE).write_text(json.dumps(config_doc, indent=2) + "\n")
         # Unbuffered binary file: see the module docstring.
-        self._metrics = open(self.path / "metrics.csv", "wb", buffering=0)
+        self._metrics = open(self.path / METRICS_FILE, "wb", buffering=0)
         self._metrics.write((",".join(METRIC_COLUMNS) + "\n").encode())
         self._rows: list[str] = []
         self._last_flush = time.perf_counter()
-        self._events = open(self.path / "events.jsonl", "w")
+        self._events = open(self.path / EVENTS_FILE, "w")
         self.pose: PoseLogWriter | None = None
 
     def open_pose_log(self, nq: int, n_segments: int, dt_s: float, mn_every: int) -> None:
         """Start the pose log (pose.bin, motoneurons.bin), flushed together with metrics.csv."""
+        from learning.pose_log import PoseLogWriter
+
         self.pose = PoseLogWriter(self.path, nq, n_segments, dt_s, mn_every)
 
     def maybe_flush(self) -> None:
@@ -140,7 +179,7 @@ class RunFolder:
         self._events.close()
         if self.pose is not None:
             self.pose.close()
-        (self.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (self.path / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
 
 
 # ------------------------------------------------------------------ reading
@@ -155,7 +194,7 @@ def even_indices(n: int, points: int) -> np.ndarray:
 def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
     """metrics.csv as a dict of column arrays. A last line without its newline (a run killed while
     writing, which this project's writer avoids but other tools may not) is ignored."""
-    text = (Path(run_dir) / "metrics.csv").read_text()
+    text = (Path(run_dir) / METRICS_FILE).read_text()
     lines = text.split("\n")
     header = lines[0].strip().split(",")
     body = [line for line in lines[1:-1] if line]  # lines[-1] is "" or an unterminated row
@@ -166,7 +205,7 @@ def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
 def read_events(run_dir: Path) -> list[dict]:
     """events.jsonl as a list of dicts (a torn last line, after a crash, is skipped)."""
     out = []
-    path = Path(run_dir) / "events.jsonl"
+    path = Path(run_dir) / EVENTS_FILE
     if not path.exists():
         return out
     for line in path.read_text().splitlines():
@@ -175,3 +214,30 @@ def read_events(run_dir: Path) -> list[dict]:
         except json.JSONDecodeError:
             continue
     return out
+
+
+def read_config(run_dir: Path) -> dict[str, Any]:
+    """config.json as written (run id, seed, ``config``, versions, start time); OSError or
+    ValueError if it is missing or unreadable."""
+    return json.loads((Path(run_dir) / CONFIG_FILE).read_text())
+
+
+def read_summary(run_dir: Path) -> dict[str, Any] | None:
+    """summary.json, or None if the run left none (still running, interrupted, a worker that died)
+    or it cannot be read."""
+    try:
+        return json.loads((Path(run_dir) / SUMMARY_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def run_state(run_dir: Path) -> str:
+    """The run's state from its folder: finished or failed (summary.json says so), interrupted (a
+    folder without a summary), or pending (no folder). A finished run whose plots are missing (killed
+    while drawing them) is still finished (an experiment draws them when it resumes)."""
+    if not Path(run_dir).is_dir():
+        return "pending"
+    summary = read_summary(run_dir)
+    if summary is None:
+        return "interrupted"
+    return "finished" if summary.get("state") == "finished" else "failed"
