@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from learning.config import ExperimentConfig
-from learning.experiment import Trainer
+from learning.training import Trainer
 from sim.coupled import CoupledSystem
 from sim.cpg import CPG
 

@@ -131,7 +131,7 @@ def heading_wander(
     After ``settle_s``, ``wander_deg_s`` is the root mean square of the heading's turn rate over
     consecutive WANDER_WINDOW_S windows (deg/s): about 0 for a snake that keeps its heading, large
     for one that random-walks or spins."""
-    from learning.experiment import Trainer
+    from learning.training import Trainer
 
     trainer = Trainer(cfg.frozen_policy((0.0, 0.0, 0.0), friction, seed, settle_s + seconds), plots=False)
     dt = cfg.system.control_interval_s

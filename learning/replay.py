@@ -13,17 +13,17 @@ from pathlib import Path
 from typing import Any
 
 from learning.config import ConfigError, ExperimentConfig, from_dict
-from learning.experiment import Trainer
-from learning.run_folder import read_events, read_metrics
+from learning.run_folder import CONFIG_FILE, METRICS_FILE, read_config, read_events, read_metrics
+from learning.training import Trainer
 
 
 def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, list[tuple[float, float, str]], float]:
     """The config, the user interventions [(t_s, friction, source)] and the last logged sim time."""
     run_dir = Path(run_dir)
     try:
-        doc = json.loads((run_dir / "config.json").read_text())
+        doc = read_config(run_dir)
     except (OSError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"{run_dir}: no readable config.json ({exc})") from None
+        raise ConfigError(f"{run_dir}: no readable {CONFIG_FILE} ({exc})") from None
     cfg = from_dict(ExperimentConfig, doc["config"])
     interventions = [
         (float(e["t_s"]), float(e["friction"]), str(e.get("source", "user")))
@@ -49,8 +49,8 @@ def replay(run_dir: str | Path, runs_dir: str | Path, plots: bool = False) -> di
             trainer.request_friction(mu, source=f"replay of {source}")
         trainer.step()
     trainer.close(state="stopped" if not trainer.finished else None)
-    original = (run_dir / "metrics.csv").read_bytes()
-    replayed = (trainer.run_dir / "metrics.csv").read_bytes()
+    original = (run_dir / METRICS_FILE).read_bytes()
+    replayed = (trainer.run_dir / METRICS_FILE).read_bytes()
     first_diff = None
     if original != replayed:
         for i, (a, b) in enumerate(zip(original.splitlines(), replayed.splitlines(), strict=False)):

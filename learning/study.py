@@ -370,12 +370,12 @@ def _write_json(path: Path, doc: dict[str, Any]) -> None:
 def _run_one(task: tuple[dict[str, Any], str, str]) -> dict[str, Any]:
     """Run one experiment run into ``runs_dir/run_id`` (in a worker process). Never raises: a run
     that fails is reported failed."""
-    from learning.experiment import run_experiment
+    from learning.training import train
 
     config_doc, runs_dir, run_id = task
     try:
         cfg = from_dict(ExperimentConfig, config_doc)
-        _, summary = run_experiment(cfg, runs_dir=runs_dir, run_id=run_id)
+        _, summary = train(cfg, runs_dir=runs_dir, run_id=run_id)
         return {"run_id": run_id, "state": str(summary["state"]), "error": summary.get("failure")}
     except Exception as exc:  # noqa: BLE001 - a bad run must not stop the others
         return {"run_id": run_id, "state": "failed", "error": f"{type(exc).__name__}: {exc}"}
