@@ -1,0 +1,144 @@
+"""An experiment's statistics over seeds: success rates with 95 % Wilson intervals, phase means with
+95 % bootstrap intervals, and the report (:func:`experiment_report`) with its text table
+(:func:`format_report`, what ``snakecpg experiment report`` prints)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learning.experiments.running import read_experiment, run_summary, state_counts
+from learning.experiments.spec import ExperimentRun
+
+BOOTSTRAP_SAMPLES = 2000
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate k / n."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def rate_text(k: int, n: int) -> str:
+    """``"11/12 (95% CI 0.65-0.99)"``."""
+    lo, hi = wilson_interval(k, n)
+    return f"{k}/{n} (95% CI {lo:.2f}-{hi:.2f})"
+
+
+def bootstrap_interval(
+    values: list[float], seed: int = 0, samples: int = BOOTSTRAP_SAMPLES
+) -> tuple[float, float]:
+    """The 95 % percentile bootstrap interval of the mean of ``values`` (over seeds)."""
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if len(x) == 0:
+        return math.nan, math.nan
+    if len(x) == 1:
+        return float(x[0]), float(x[0])
+    rng = np.random.default_rng(seed)
+    means = rng.choice(x, size=(samples, len(x)), replace=True).mean(axis=1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
+def experiment_report(folder: str | Path) -> dict[str, Any]:
+    """Per grid cell: k of n successes (95 % Wilson interval), per phase mean heading error and forward
+    speed over the finished runs (95 % bootstrap interval over seeds), final weights mean and sd."""
+    doc, experiment = read_experiment(folder)
+    cells: dict[str, list[tuple[ExperimentRun, dict[str, Any] | None]]] = {}
+    for r in experiment.runs():
+        cells.setdefault(experiment.cell_of(r), []).append((r, run_summary(folder, r.run_id)))
+    out_cells = []
+    for cell, items in cells.items():
+        done = [(r, s) for r, s in items if s is not None]
+        row: dict[str, Any] = {
+            "cell": cell,
+            "n_runs": len(items),
+            "n_done": len(done),
+            "n_failed": sum(1 for _, s in done if s.get("state") != "finished"),
+            "run_ids": [r.run_id for r, _ in items],
+        }
+        if experiment.success is not None:
+            k = sum(1 for _, s in done if experiment.success.judge(s))
+            lo, hi = wilson_interval(k, len(done))
+            row["successes"] = k
+            row["success_ci95"] = [lo, hi]
+        finished = [s for _, s in done if s.get("state") == "finished" and s.get("phases")]
+        row["phases"] = [
+            _phase_row(finished, i) for i in range(min((len(s["phases"]) for s in finished), default=0))
+        ]
+        out_cells.append(row)
+    total_k = sum(c.get("successes", 0) for c in out_cells)
+    total_n = sum(c["n_done"] for c in out_cells)
+    return {
+        "name": doc["name"],
+        "n_runs": doc["n_runs"],
+        "counts": state_counts({r["run_id"]: r["state"] for r in doc["runs"]}),
+        "success": doc.get("success"),
+        "successes": total_k if experiment.success else None,
+        "success_ci95": list(wilson_interval(total_k, total_n)) if experiment.success else None,
+        "cells": out_cells,
+    }
+
+
+def _phase_row(finished: list[dict[str, Any]], i: int) -> dict[str, Any]:
+    """Phase ``i`` over the finished runs of a cell (their summaries)."""
+    errs = [s["phases"][i].get("heading_error_deg_last200") for s in finished]
+    speeds = [s["phases"][i].get("forward_speed_mps_last200") for s in finished]
+    weights = np.array([s["phases"][i]["final_weights"] for s in finished], dtype=float)
+    first = finished[0]["phases"][i]
+    return {
+        "phase": i,
+        "start_s": first.get("start_s"),
+        "end_s": first.get("end_s"),
+        "friction": first.get("friction"),
+        "heading_error_deg_mean": _mean(errs),
+        "heading_error_deg_ci95": list(bootstrap_interval(errs)),
+        "forward_speed_mps_mean": _mean(speeds),
+        "forward_speed_mps_ci95": list(bootstrap_interval(speeds)),
+        "final_weights_mean": weights.mean(axis=0).tolist(),
+        "final_weights_sd": (weights.std(axis=0, ddof=1) if len(weights) > 1 else np.zeros(3)).tolist(),
+    }
+
+
+def _mean(values: list[float | None]) -> float | None:
+    x = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.mean(x)) if x else None
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The report as a text table."""
+    lines = [
+        f"experiment {report['name']}: {report['n_runs']} runs; "
+        + ", ".join(f"{k} {v}" for k, v in sorted(report["counts"].items()))
+    ]
+    for c in report["cells"]:
+        head = f"{c['cell']}: {c['n_done']}/{c['n_runs']} done"
+        if "successes" in c:
+            lo, hi = c["success_ci95"]
+            head += f", success {c['successes']}/{c['n_done']} (95% CI {lo:.2f}-{hi:.2f})"
+        lines.append(head)
+        for p in c["phases"]:
+            e_lo, e_hi = p["heading_error_deg_ci95"]
+            v_lo, v_hi = p["forward_speed_mps_ci95"]
+            w, sd = p["final_weights_mean"], p["final_weights_sd"]
+            lines.append(
+                f"  phase {p['phase']} ({p['start_s']:g}-{p['end_s']:g} s, mu {p['friction']:g}): "
+                f"err {_fmt(p['heading_error_deg_mean'])} deg [{e_lo:.1f}, {e_hi:.1f}]  "
+                f"speed {_fmt(p['forward_speed_mps_mean'], 3)} m/s [{v_lo:.3f}, {v_hi:.3f}]  "
+                f"w " + " ".join(f"{m:+.4f}+-{s:.4f}" for m, s in zip(w, sd, strict=True))
+            )
+    if report.get("successes") is not None:
+        lo, hi = report["success_ci95"]
+        done = sum(c["n_done"] for c in report["cells"])
+        lines.append(f"all: success {report['successes']}/{done} (95% CI {lo:.2f}-{hi:.2f})")
+    return "\n".join(lines)
+
+
+def _fmt(value: float | None, digits: int = 1) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
