@@ -19,8 +19,8 @@ The criteria a snake's gait must meet (tested at three frictions in tests/test_g
 over the whole range) are in :func:`gait_checks`.
 
 ``snakecpg gait --wander`` adds :func:`heading_wander`: how far the straight crawl's heading wanders
-under the learner's exploration noise, the plant disturbance the learner has to correct (it picked
-the gait's damping, README "How the gait's gains were chosen").
+under the learner's exploration noise, the plant disturbance the learner has to correct (how it
+chose the gait's gains: ``docs/design-choices.md``).
 
 ``snakecpg gait --step D`` adds :func:`drive_step_response`: how the reward, the forward speed and
 sum tau^2 answer a step of the common drive from 0.5 to 0.5 + D, over time: when a higher drive
