@@ -20,7 +20,7 @@ over the whole range) are in :func:`gait_checks`.
 
 ``snakecpg gait --wander`` adds :func:`heading_wander`: how far the straight crawl's heading wanders
 under the learner's exploration noise, the plant disturbance the learner has to correct (it picked
-the gait's damping, docs/design-choices.md#how-the-gaits-gains-were-chosen).
+the gait's damping: docs/design-choices.md#how-the-gaits-gains-were-chosen).
 
 ``snakecpg gait --step D`` adds :func:`drive_step_response`: how the reward, the forward speed and
 sum tau^2 answer a step of the common drive from 0.5 to 0.5 + D, over time: when a higher drive
@@ -131,7 +131,7 @@ def heading_wander(
     After ``settle_s``, ``wander_deg_s`` is the root mean square of the heading's turn rate over
     consecutive WANDER_WINDOW_S windows (deg/s): about 0 for a snake that keeps its heading, large
     for one that random-walks or spins."""
-    from learning.experiment import Trainer
+    from learning.training import Trainer
 
     trainer = Trainer(cfg.frozen_policy((0.0, 0.0, 0.0), friction, seed, settle_s + seconds), plots=False)
     dt = cfg.system.control_interval_s
