@@ -24,7 +24,7 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 from learning.training import Trainer
 from sim.coupled import CoupledSystem
 from sim.cpg import CPG
@@ -40,7 +40,7 @@ def _pin_to_one_core() -> int | None:
         return None
 
 
-def _time_physics(cfg: ExperimentConfig, sim_s: float) -> float:
+def _time_physics(cfg: RunConfig, sim_s: float) -> float:
     system = CoupledSystem(cfg.system)
     m, d = system.model, system.data
     d.ctrl[:] = 0.05  # fixed controls
@@ -52,7 +52,7 @@ def _time_physics(cfg: ExperimentConfig, sim_s: float) -> float:
     return time.perf_counter() - t0
 
 
-def _record_crawl_controls(cfg: ExperimentConfig, sim_s: float) -> np.ndarray:
+def _record_crawl_controls(cfg: RunConfig, sim_s: float) -> np.ndarray:
     """Motor controls of every physics step of a crawl with symmetric drive 0.5 (closed loop).
 
     The system is advanced one physics step at a time (a control interval of one timestep), so after
@@ -68,7 +68,7 @@ def _record_crawl_controls(cfg: ExperimentConfig, sim_s: float) -> np.ndarray:
     return ctrls
 
 
-def _time_physics_replay(cfg: ExperimentConfig, ctrls: np.ndarray) -> float:
+def _time_physics_replay(cfg: RunConfig, ctrls: np.ndarray) -> float:
     system = CoupledSystem(cfg.system)
     m, d = system.model, system.data
     ctrl = d.ctrl
@@ -80,7 +80,7 @@ def _time_physics_replay(cfg: ExperimentConfig, ctrls: np.ndarray) -> float:
     return time.perf_counter() - t0
 
 
-def _time_cpg(cfg: ExperimentConfig, sim_s: float) -> float:
+def _time_cpg(cfg: RunConfig, sim_s: float) -> float:
     sc = cfg.system
     cpg = CPG(sc.cpg, dt_s=sc.model.timestep_s / sc.cpg_substeps)
     n = int(round(sim_s / sc.model.timestep_s)) * sc.cpg_substeps
@@ -89,7 +89,7 @@ def _time_cpg(cfg: ExperimentConfig, sim_s: float) -> float:
     return time.perf_counter() - t0
 
 
-def time_training(cfg: ExperimentConfig, sim_s: float, runs_dir: str) -> float:
+def time_training(cfg: RunConfig, sim_s: float, runs_dir: str) -> float:
     """Wall seconds of ``sim_s`` simulated seconds of the full training loop, logging to ``runs_dir``."""
     trainer = Trainer(replace(cfg, duration_s=sim_s + 1.0), runs_dir=runs_dir, plots=False)
     n = int(round(sim_s / cfg.system.control_interval_s))
@@ -101,9 +101,9 @@ def time_training(cfg: ExperimentConfig, sim_s: float, runs_dir: str) -> float:
     return elapsed
 
 
-def run_bench(cfg: ExperimentConfig | None = None, sim_s: float = 20.0, repeats: int = 3) -> dict:
+def run_bench(cfg: RunConfig | None = None, sim_s: float = 20.0, repeats: int = 3) -> dict:
     """Measure (a), (b), (c); return real-time factors and ratios."""
-    cfg = cfg or ExperimentConfig()
+    cfg = cfg or RunConfig()
     cpu = _pin_to_one_core()
     best = {
         "physics": np.inf,

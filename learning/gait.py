@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from learning import features as feat
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 from learning.pool import map_jobs
 
 SCAN_FRICTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0, 2.0)
@@ -62,9 +62,7 @@ class GaitRun:
     u_rn: float
 
 
-def measure(
-    cfg: ExperimentConfig, run: GaitRun, seconds: float = 30.0, settle_s: float = 5.0
-) -> dict[str, Any]:
+def measure(cfg: RunConfig, run: GaitRun, seconds: float = 30.0, settle_s: float = 5.0) -> dict[str, Any]:
     """One row of the scan (see the module docstring for its fields)."""
     from sim.coupled import CoupledSystem
 
@@ -114,7 +112,7 @@ def measure(
     }
 
 
-def _measure(args: tuple[ExperimentConfig, GaitRun, float, float]) -> dict[str, Any]:
+def _measure(args: tuple[RunConfig, GaitRun, float, float]) -> dict[str, Any]:
     return measure(*args)
 
 
@@ -123,7 +121,7 @@ WANDER_WINDOW_S = 10.0
 
 
 def heading_wander(
-    cfg: ExperimentConfig, friction: float, seed: int, seconds: float = 150.0, settle_s: float = 10.0
+    cfg: RunConfig, friction: float, seed: int, seconds: float = 150.0, settle_s: float = 10.0
 ) -> dict[str, Any]:
     """The straight crawl under exploration noise: a training run with learning off and zero weights
     (so its drives are ``drive_offset`` plus the learner's own noise, sigma ``learner.sigma``, drawn
@@ -153,12 +151,12 @@ def heading_wander(
     }
 
 
-def _wander(args: tuple[ExperimentConfig, float, int, float]) -> dict[str, Any]:
+def _wander(args: tuple[RunConfig, float, int, float]) -> dict[str, Any]:
     return heading_wander(*args)
 
 
 def wander_scan(
-    cfg: ExperimentConfig, frictions: tuple[float, ...], seeds: int = 2, seconds: float = 150.0, jobs: int = 2
+    cfg: RunConfig, frictions: tuple[float, ...], seeds: int = 2, seconds: float = 150.0, jobs: int = 2
 ) -> list[dict[str, Any]]:
     """:func:`heading_wander` for every friction and seeds 0..seeds-1, in order."""
     return map_jobs(_wander, [(cfg, mu, seed, seconds) for mu in frictions for seed in range(seeds)], jobs)
@@ -195,7 +193,7 @@ STEP_WINDOWS_S = (
 
 
 def drive_step_response(
-    cfg: ExperimentConfig, friction: float, step: float, before_s: float = 15.0
+    cfg: RunConfig, friction: float, step: float, before_s: float = 15.0
 ) -> dict[str, Any]:
     """Crawl straight at drive 0.5 / 0.5 for ``before_s``, then at 0.5 + ``step`` on both sides for
     the last window's end (30 s). Per window of STEP_WINDOWS_S: the mean change, against the last 5 s
@@ -255,12 +253,12 @@ def drive_step_response(
     }
 
 
-def _step(args: tuple[ExperimentConfig, float, float]) -> dict[str, Any]:
+def _step(args: tuple[RunConfig, float, float]) -> dict[str, Any]:
     return drive_step_response(*args)
 
 
 def step_scan(
-    cfg: ExperimentConfig, frictions: tuple[float, ...], step: float, jobs: int = 2
+    cfg: RunConfig, frictions: tuple[float, ...], step: float, jobs: int = 2
 ) -> list[dict[str, Any]]:
     """:func:`drive_step_response` for every friction, in order."""
     return map_jobs(_step, [(cfg, mu, step) for mu in frictions], jobs)
@@ -303,7 +301,7 @@ def scan_runs(
 
 
 def gait_scan(
-    cfg: ExperimentConfig,
+    cfg: RunConfig,
     runs: list[GaitRun] | None = None,
     seconds: float = 30.0,
     settle_s: float = 5.0,

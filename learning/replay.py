@@ -12,19 +12,19 @@ import math
 from pathlib import Path
 from typing import Any
 
-from learning.config import ConfigError, ExperimentConfig, from_dict
+from learning.config import ConfigError, RunConfig, from_dict
 from learning.run_folder import CONFIG_FILE, METRICS_FILE, read_config, read_events, read_metrics
 from learning.training import Trainer
 
 
-def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, list[tuple[float, float, str]], float]:
+def load_run(run_dir: str | Path) -> tuple[RunConfig, list[tuple[float, float, str]], float]:
     """The config, the user interventions [(t_s, friction, source)] and the last logged sim time."""
     run_dir = Path(run_dir)
     try:
         doc = read_config(run_dir)
     except (OSError, json.JSONDecodeError) as exc:
         raise ConfigError(f"{run_dir}: no readable {CONFIG_FILE} ({exc})") from None
-    cfg = from_dict(ExperimentConfig, doc["config"])
+    cfg = from_dict(RunConfig, doc["config"])
     interventions = [
         (float(e["t_s"]), float(e["friction"]), str(e.get("source", "user")))
         for e in read_events(run_dir)

@@ -1,15 +1,7 @@
 """Kept for users' imports: the experiments of ``snakecpg sweep`` and ``snakecpg reproduce`` are
 :mod:`learning.experiments.steering` and :mod:`learning.experiments.reproduction`; every public name
 this module had is here (``steering_study`` is ``steering_experiment``, ``reproduction_study`` is
-``reproduction_experiment``).
-
-Setting a name on this module (``monkeypatch.setattr(learning.sweep, "evaluate_policy", fake)``)
-sets it in its new home too, so the functions there see it, as they did when they lived here.
-"""
-
-import sys
-import types
-from typing import Any
+``reproduction_experiment``)."""
 
 from learning.config import ConfigError, ExperimentConfig, check_friction, merge
 from learning.experiments import reproduction, steering
@@ -73,16 +65,3 @@ __all__ = [
     "to_toml",
     "wilson_interval",
 ]
-
-
-class _ForwardingModule(types.ModuleType):
-    """This module, forwarding a name set on it to the module the name now lives in."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        super().__setattr__(name, value)
-        for home in (steering, reproduction):
-            if name in vars(home):
-                setattr(home, name, value)
-
-
-sys.modules[__name__].__class__ = _ForwardingModule

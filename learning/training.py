@@ -22,7 +22,7 @@ import numpy as np
 from learning import features as feat
 from learning import phases
 from learning.agent import ActorCritic
-from learning.config import ExperimentConfig, check_friction
+from learning.config import RunConfig, check_friction
 from learning.phases import PhaseStats
 from learning.run_folder import RunFolder, config_document, new_run_id
 from learning.states import RunState
@@ -85,7 +85,7 @@ class Trainer:
 
     def __init__(
         self,
-        cfg: ExperimentConfig,
+        cfg: RunConfig,
         runs_dir: str | Path | None = None,
         run_id: str | None = None,
         plots: bool = True,
@@ -354,7 +354,7 @@ class Trainer:
 
 
 def train(
-    cfg: ExperimentConfig,
+    cfg: RunConfig,
     runs_dir: str | Path | None = None,
     plots: bool = True,
     progress: bool = False,

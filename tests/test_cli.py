@@ -106,7 +106,7 @@ def test_reproduce_prints_the_check_and_one_control_per_w3_on_the_runs_alone(mon
     # A unit test of cmd_reproduce's bookkeeping: the runs and the frozen-policy evaluation are faked
     # (each is tested for real in tests/test_sweep.py); each table must see the runs, not the tables
     # appended before it.
-    import learning.sweep
+    import learning.experiments.reproduction as reproduction
     import server.cli
     import server.cli.commands
 
@@ -123,8 +123,8 @@ def test_reproduce_prints_the_check_and_one_control_per_w3_on_the_runs_alone(mon
         return {"mean_reward": weights[2] + weights[1], "heading_error_deg": 1.0}
 
     monkeypatch.setattr(server.cli.commands, "_alias_run", lambda *a: [dict(r) for r in runs])
-    monkeypatch.setattr(learning.sweep, "evaluate_policy", fake_evaluate)
-    monkeypatch.setattr(learning.sweep, "format_reproduction", lambda results: f"{len(results)} runs")
+    monkeypatch.setattr(reproduction, "evaluate_policy", fake_evaluate)
+    monkeypatch.setattr(reproduction, "format_reproduction", lambda results: f"{len(results)} runs")
     out = tmp_path / "r.json"
     argv = ["reproduce", "--seeds", "2", "--jobs", "1", "--adaptation", "--adaptation-w3", "0,0.15"]
     assert server.cli.main([*argv, "--out", str(out), "--runs-dir", str(tmp_path)]) == 0

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 from learning.experiments.catalog import named_experiment
 from learning.experiments.running import Tags
 from learning.experiments.spec import (
@@ -65,7 +65,7 @@ def reproduction_experiment(
 
 
 def evaluate_policy(
-    base: ExperimentConfig,
+    base: RunConfig,
     weights: list[float],
     friction: float,
     seed: int,
@@ -96,7 +96,7 @@ def _evaluate_one(args: tuple) -> dict[str, float]:
 
 
 def adaptation(
-    base: ExperimentConfig,
+    base: RunConfig,
     results: list[dict[str, Any]],
     friction: float | None = None,
     jobs: int = 2,

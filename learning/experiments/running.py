@@ -27,7 +27,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from learning.config import ConfigError, ExperimentConfig, from_dict, to_dict
+from learning.config import ConfigError, RunConfig, from_dict, to_dict
 from learning.experiments.spec import Experiment, parse_experiment
 from learning.pool import map_jobs_unordered
 from learning.run_folder import PLOT_FILES, read_summary, run_state
@@ -61,7 +61,7 @@ def train_one(task: tuple[dict[str, Any], str, str]) -> dict[str, Any]:
 
     config_doc, runs_dir, run_id = task
     try:
-        cfg = from_dict(ExperimentConfig, config_doc)
+        cfg = from_dict(RunConfig, config_doc)
         _, summary = train(cfg, runs_dir=runs_dir, run_id=run_id)
         return {"run_id": run_id, "state": str(summary["state"]), "error": summary.get("failure")}
     except Exception as exc:  # noqa: BLE001 - a bad run must not stop the others

@@ -57,7 +57,7 @@ from pydantic import (
 from pydantic import dataclasses as pydantic_dataclasses
 from pydantic_core import PydanticCustomError
 
-from learning.config import ConfigError, ExperimentConfig, from_dict, identity_dict, merge, nest
+from learning.config import ConfigError, RunConfig, from_dict, identity_dict, merge, nest
 
 NAME_PATTERN = r"^[0-9A-Za-z][0-9A-Za-z_.-]{0,63}$"
 """An experiment's name: its folder's name too."""
@@ -120,7 +120,7 @@ def _check_grid_key(base: dict[str, Any], key: str, values: list[Any]) -> None:
     """ConfigError naming ``grid.<key>[i]`` if a value of the grid key is not a config on the base."""
     for i, value in enumerate(values):
         try:
-            from_dict(ExperimentConfig, merge(base, nest({key: value})))
+            from_dict(RunConfig, merge(base, nest({key: value})))
         except ConfigError as exc:
             raise ConfigError(f"grid.{key}[{i}]: {exc}") from None
 
@@ -128,7 +128,7 @@ def _check_grid_key(base: dict[str, Any], key: str, values: list[Any]) -> None:
 def _check_case(base: dict[str, Any], name: str, case: dict[str, Any]) -> None:
     """ConfigError naming ``cases.<name>`` if the case is not a config on the base."""
     try:
-        from_dict(ExperimentConfig, merge(base, case))
+        from_dict(RunConfig, merge(base, case))
     except ConfigError as exc:
         raise ConfigError(f"cases.{name}: {exc}") from None
 
@@ -161,7 +161,7 @@ class Experiment(BaseModel):
     @classmethod
     def _base_is_a_config(cls, base: dict[str, Any]) -> dict[str, Any]:
         try:
-            from_dict(ExperimentConfig, base, path="base")  # naming base.<field>
+            from_dict(RunConfig, base, path="base")  # naming base.<field>
         except ConfigError as exc:
             raise _config_error(exc) from None
         return base
@@ -211,9 +211,9 @@ class Experiment(BaseModel):
                 out.append(ExperimentRun(index, run_id_of(index, tagged), tagged, overrides))
         return out
 
-    def config(self, run: ExperimentRun) -> ExperimentConfig:
+    def config(self, run: ExperimentRun) -> RunConfig:
         """The run's whole config: the base with the run's overrides."""
-        return from_dict(ExperimentConfig, merge(self.base, run.overrides))
+        return from_dict(RunConfig, merge(self.base, run.overrides))
 
     def digest(self) -> str:
         """A hash of every run's id and whole config: two files with the same digest run the same."""

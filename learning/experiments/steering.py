@@ -17,7 +17,7 @@ import re
 from dataclasses import dataclass, replace
 from typing import Any
 
-from learning.config import ExperimentConfig, check_friction, merge
+from learning.config import RunConfig, check_friction, merge
 from learning.experiments.catalog import named_experiment
 from learning.experiments.running import Tags
 from learning.experiments.spec import (
@@ -82,13 +82,13 @@ def parse_condition(name: str) -> SteeringCondition:
 
 
 def steering_config(
-    base: ExperimentConfig,
+    base: RunConfig,
     condition: SteeringCondition,
     seed: int,
     offset_deg: float,
     duration_s: float,
     switch_s: float,
-) -> ExperimentConfig:
+) -> RunConfig:
     """Config of one steering run.
 
     Without a switch: start ``offset_deg`` off the target and run ``duration_s``. With a switch: start
@@ -170,7 +170,7 @@ def steering_experiment(
     by_case: dict[str, tuple[str, float]] = {}
     for cond in parsed:
         for offset in offsets:
-            cfg = steering_config(ExperimentConfig(), cond, 0, offset, duration_s, switch_s)
+            cfg = steering_config(RunConfig(), cond, 0, offset, duration_s, switch_s)
             name = f"{cond.name} {offset:+g}"
             by_case[name] = (cond.name, offset)
             cases[name] = {

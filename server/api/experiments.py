@@ -105,12 +105,14 @@ async def list_experiments(state: State) -> list[ExperimentRow]:
 @router.get("/shipped")
 async def shipped_experiments() -> list[ShippedExperiment]:
     """The experiments that can be started here (``snakecpg experiment list``)."""
-    from learning.study import load_study, shipped
+    from learning.experiments import load_experiment, shipped
 
     out = []
     for name, path in shipped().items():
-        study = load_study(path)
-        out.append(ShippedExperiment(name=name, n_runs=len(study.runs()), description=study.description))
+        experiment = load_experiment(path)
+        out.append(
+            ShippedExperiment(name=name, n_runs=len(experiment.runs()), description=experiment.description)
+        )
     return out
 
 

@@ -19,12 +19,10 @@ def _fmt(value: float | None, spec: str) -> str:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from learning.experiment import run_experiment
+    from learning.training import train
 
     cfg = build_config(args)
-    trainer, summary = run_experiment(
-        cfg, runs_dir=args.runs_dir, plots=not args.no_plots, progress=not args.quiet
-    )
+    trainer, summary = train(cfg, runs_dir=args.runs_dir, plots=not args.no_plots, progress=not args.quiet)
     for p in summary["phases"]:
         print(
             f"phase {p['start_s']:.0f}-{p['end_s']:.0f} s, friction {p['friction']:g}: "
@@ -47,26 +45,27 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment_list(args: argparse.Namespace) -> int:
-    from learning.study import load_study, shipped
+    from learning.experiments import load_experiment, shipped
 
     for name, path in shipped().items():
-        study = load_study(path)
-        first = study.description.strip().split("\n")[0]
-        print(f"{name:<16} {len(study.runs()):>4} runs  {first}")
+        experiment = load_experiment(path)
+        first = experiment.description.strip().split("\n")[0]
+        print(f"{name:<16} {len(experiment.runs()):>4} runs  {first}")
         if args.verbose:
             print(f"{'':<16} {path}")
     return 0
 
 
-def _progress_bar(study, folder, quiet: bool):
+def _progress_bar(experiment, folder, quiet: bool):
     """A tqdm bar over the experiment's runs, started at those already done, and the progress
-    callback of :func:`learning.study.run_study` that moves it."""
+    callback of :func:`learning.experiments.run_experiment` that moves it."""
     from tqdm import tqdm
 
-    from learning.study import StudyFolder
+    from learning.experiments import ExperimentFolder
 
-    bar = tqdm(total=len(study.runs()), unit="run", dynamic_ncols=True, disable=quiet)
-    bar.update(sum(1 for st in StudyFolder(folder, study).states().values() if st in ("finished", "failed")))
+    bar = tqdm(total=len(experiment.runs()), unit="run", dynamic_ncols=True, disable=quiet)
+    states = ExperimentFolder(folder, experiment).states().values()
+    bar.update(sum(1 for st in states if st in ("finished", "failed")))
 
     def progress(result: dict, counts: dict) -> None:
         bar.set_postfix_str(", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
@@ -78,60 +77,62 @@ def _progress_bar(study, folder, quiet: bool):
 def cmd_experiment_run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from learning.study import find_study, format_report, run_study, study_report
+    from learning.experiments import experiment_report, find_experiment, format_report, run_experiment
 
-    study = find_study(args.experiment)
-    folder = Path(args.out) if args.out else Path(args.experiments_dir) / study.name
-    bar, progress = _progress_bar(study, folder, args.quiet)
+    experiment = find_experiment(args.experiment)
+    folder = Path(args.out) if args.out else Path(args.experiments_dir) / experiment.name
+    bar, progress = _progress_bar(experiment, folder, args.quiet)
     try:
-        run_study(study, folder, engine=args.engine, jobs=args.jobs, address=args.address, progress=progress)
+        run_experiment(
+            experiment, folder, engine=args.engine, jobs=args.jobs, address=args.address, progress=progress
+        )
     finally:
         bar.close()
     if not args.quiet:
-        print(format_report(study_report(folder)))
+        print(format_report(experiment_report(folder)))
     print(folder)
     return 0
 
 
 def cmd_experiment_report(args: argparse.Namespace) -> int:
-    from learning.study import format_report, study_report, write_figures
+    from learning.experiments import experiment_report, format_report, write_figures
 
-    report = study_report(args.folder)
+    report = experiment_report(args.folder)
     if not args.no_figures:
         report["figures"] = write_figures(args.folder)
     print(json.dumps(report) if args.json else format_report(report))
     return 0
 
 
-def _alias_run(args: argparse.Namespace, study, tags) -> list:
+def _alias_run(args: argparse.Namespace, experiment, tags) -> list:
     """Run the experiment of ``reproduce`` or ``sweep`` into its folder with a progress bar (the
     folder is printed first, so a killed command can be resumed or reported); the runs' results."""
     from pathlib import Path
 
-    from learning.sweep import run_alias
+    from learning.experiments import run_alias
 
-    folder = Path(args.experiments_dir) / study.name
-    print(f"experiment {study.name}: {len(study.runs())} runs in {folder}", flush=True)
-    bar, progress = _progress_bar(study, folder, args.quiet)
+    folder = Path(args.experiments_dir) / experiment.name
+    print(f"experiment {experiment.name}: {len(experiment.runs())} runs in {folder}", flush=True)
+    bar, progress = _progress_bar(experiment, folder, args.quiet)
     try:
-        return run_alias(study, tags, folder, args.engine, args.jobs, args.address, progress)
+        return run_alias(experiment, tags, folder, args.engine, args.jobs, args.address, progress)
     finally:
         bar.close()
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from learning.sweep import (
+    from learning.experiments.reproduction import (
         adaptation,
         format_adaptation,
         format_reproduction,
-        reproduction_study,
-        save_results,
+        reproduction_experiment,
     )
+    from learning.experiments.running import save_results
 
     cfg = build_config(args)  # checks every flag before anything runs
     seeds = list(range(args.seeds))
-    study, tags = reproduction_study(config_overrides(args), seeds, not args.no_frozen_run)
-    results = _alias_run(args, study, tags)
+    experiment, tags = reproduction_experiment(config_overrides(args), seeds, not args.no_frozen_run)
+    results = _alias_run(args, experiment, tags)
     runs = list(results)  # the runs alone: the tables below are appended to ``results``
     print(format_reproduction(runs))
     # The check itself (w3 None: each policy's own), then one control per --adaptation-w3 value.
@@ -146,7 +147,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from learning.sweep import format_steering, judge_steering, parse_condition, save_results, steering_study
+    from learning.experiments.running import save_results
+    from learning.experiments.steering import (
+        format_steering,
+        judge_steering,
+        parse_condition,
+        steering_experiment,
+    )
 
     build_config(args)  # checks every flag before anything runs
     conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
@@ -158,7 +165,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise ConfigError(f"--conditions: {exc}") from None
     offsets = list(args.offsets) if args.offsets is not None else None
-    study, tags = steering_study(
+    experiment, tags = steering_experiment(
         config_overrides(args),
         conditions,
         list(range(args.seeds)),
@@ -167,7 +174,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         args.switch_s,
         offsets,
     )
-    results = judge_steering(_alias_run(args, study, tags))
+    results = judge_steering(_alias_run(args, experiment, tags))
     print(format_steering(results, args.offset_deg))
     if args.out:
         save_results(results, args.out)

@@ -1,6 +1,6 @@
 """Typed commands from the web side (REST handlers) to the training worker.
 
-Only the worker thread touches MuJoCo and the :class:`~learning.experiment.Trainer`. Everything else
+Only the worker thread touches MuJoCo and the :class:`~learning.training.Trainer`. Everything else
 puts one of these on the worker's queue; the worker applies it between two control steps and answers
 through ``reply`` (a :class:`concurrent.futures.Future`) when the sender wants an answer.
 :data:`Command` is the union of them all: the worker's dispatch matches every one.

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learning.experiment import BodyPose
+from learning.training import BodyPose
 from sim.model import SnakeModelConfig
 
 

@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from learning.states import RunState
 
 if TYPE_CHECKING:
-    from learning.experiment import StepRecord, Trainer
+    from learning.training import StepRecord, Trainer
     from server.live.history import DownsampledHistory
     from server.live.pacing import Pacer
 

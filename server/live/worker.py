@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import Any, assert_never
 
 from learning.config import RunConfig
-from learning.experiment import StepRecord, Trainer
 from learning.states import RunState
+from learning.training import StepRecord, Trainer
 from server.live.commands import Command, CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed, Shutdown
 from server.live.frames import Frame, PoseTrack, make_frame
 from server.live.history import DownsampledHistory, TrailBuffer

@@ -2,7 +2,7 @@
 shipped experiment beside the live run, and comparing any runs' curves.
 
 An experiment started from the page runs as its own process (``snakecpg experiment run FILE --out
-DIR --jobs N --quiet``, :mod:`learning.study`), so it never shares a core's GIL with the live run;
+DIR --jobs N --quiet``, :mod:`learning.experiments`), so it never shares a core's GIL with the live run;
 the server only reads the ``experiment.json`` the runner rewrites after every run. A run is named
 ``<run_id>`` (a single run in the runs folder) or ``<experiment_id>/<run_id>`` (a run of an
 experiment).
@@ -25,17 +25,17 @@ from typing import Any
 import numpy as np
 
 from learning.config import ConfigError
-from learning.study import (
+from learning.experiments import (
     EXPERIMENT_FILE,
     RUNS_SUBDIR,
-    StudyFolder,
-    find_study,
-    parse_study,
-    run_state,
+    ExperimentFolder,
+    experiment_report,
+    find_experiment,
+    parse_experiment,
     shipped,
-    study_report,
     to_toml,
 )
+from learning.run_folder import run_state
 from server.live.status import CURVE_COLUMNS
 from server.store import runs as run_folders
 
@@ -178,7 +178,12 @@ def experiment_detail(path: Path, procs: ExperimentProcesses) -> dict[str, Any]:
     runs = [
         {**run, "state": states[run["run_id"]], "id": f"{path.name}/{run['run_id']}"} for run in doc["runs"]
     ]
-    return {**describe(path, procs), "runs": runs, "report": study_report(path), "file": doc.get("file", "")}
+    return {
+        **describe(path, procs),
+        "runs": runs,
+        "report": experiment_report(path),
+        "file": doc.get("file", ""),
+    }
 
 
 def start_experiment(
@@ -190,11 +195,10 @@ def start_experiment(
     files = shipped()
     if name not in files:
         raise ConfigError(f"name: no shipped experiment {name!r}; choose from {', '.join(files)}")
-    study = find_study(name)
-    doc = tomllib.loads(study.text)
+    doc = tomllib.loads(find_experiment(name).text)
     if seeds is not None:
         doc.setdefault("grid", {})["seed"] = list(range(seeds))
-    to_run = parse_study(doc)  # still valid with the seeds
+    to_run = parse_experiment(doc)  # still valid with the seeds
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     experiment_id = f"{name}-{stamp}"[:64]
     folder = experiments_dir(runs_dir) / experiment_id
@@ -208,7 +212,7 @@ def start_experiment(
     text = to_toml(doc)
     file.write_text(text)
     # Listed at once (every run pending) until the runner's first write.
-    StudyFolder(folder, parse_study(doc, text)).write({}, {}, "local")
+    ExperimentFolder(folder, parse_experiment(doc, text)).write({}, {}, "local")
     cmd = [sys.executable, "-m", "server.cli", "experiment", "run", str(file), "--out", str(folder)]
     cmd += ["--jobs", str(jobs), "--quiet"]
     procs.start(experiment_id, cmd, folder / "driver.log")

@@ -21,9 +21,9 @@ from typing import Literal
 import numpy as np
 
 from learning.config import ConfigError, RunConfig, from_dict
-from learning.experiment import BodyPose
 from learning.pose_log import PoseLog, PoseLogError
 from learning.run_folder import even_indices, read_events
+from learning.training import BodyPose
 from sim.model import PoseModel
 
 

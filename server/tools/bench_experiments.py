@@ -18,9 +18,11 @@ from server.tools.served import post, served_rtf, start_server, stop_server, wai
 
 def run_experiment_bench(run_s: float = 600.0, window_s: float = 15.0) -> dict[str, Any]:
     """See the module docstring: 8 runs of ``run_s`` sim seconds each (seeds 0-7)."""
-    from learning.study import parse_study, run_study
+    from learning.experiments import parse_experiment, run_experiment
 
-    study = parse_study({"name": "bench-8", "base": {"duration_s": run_s}, "grid": {"seed": list(range(8))}})
+    experiment = parse_experiment(
+        {"name": "bench-8", "base": {"duration_s": run_s}, "grid": {"seed": list(range(8))}}
+    )
     result: dict[str, Any] = {"runs": 8, "run_sim_s": run_s, "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
         for label, engine, jobs in (
@@ -29,7 +31,7 @@ def run_experiment_bench(run_s: float = 600.0, window_s: float = 15.0) -> dict[s
             ("ray_jobs2", "ray", 2),
         ):
             t0 = time.perf_counter()
-            run_study(study, os.path.join(tmp, label), engine=engine, jobs=jobs)
+            run_experiment(experiment, os.path.join(tmp, label), engine=engine, jobs=jobs)
             wall = time.perf_counter() - t0
             result[f"{label}_wall_s"] = wall
             result[f"{label}_runs_per_min"] = 8 * 60.0 / wall
