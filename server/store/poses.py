@@ -12,7 +12,6 @@ Each browser's own place on a timeline is :mod:`server.viewer.views`.
 from __future__ import annotations
 
 import collections
-import json
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +21,7 @@ import numpy as np
 
 from learning.config import ConfigError, RunConfig, from_dict
 from learning.pose_log import PoseLog, PoseLogError
-from learning.run_folder import even_indices, read_events
+from learning.run_folder import EVENTS_FILE, even_indices, read_config, read_events
 from learning.training import BodyPose
 from sim.model import PoseModel
 
@@ -72,7 +71,7 @@ class RunPoses:
                 "existed, or with pose_log off"
             )
         try:
-            doc = json.loads((self.run_dir / "config.json").read_text())
+            doc = read_config(self.run_dir)
             self.cfg: RunConfig = from_dict(RunConfig, doc.get("config", {}))
             self.log = PoseLog(self.run_dir)
         except (OSError, ValueError, ConfigError, PoseLogError) as exc:
@@ -89,7 +88,7 @@ class RunPoses:
     # ------------------------------------------------------------ what the run did
     def changes(self) -> tuple[Change, ...]:
         """The friction and target changes (events.jsonl), re-read when it has grown."""
-        path = self.run_dir / "events.jsonl"
+        path = self.run_dir / EVENTS_FILE
         try:
             size = path.stat().st_size
         except OSError:

@@ -8,7 +8,6 @@ names resolves to a direct child of the runs folder, so no request can reach out
 from __future__ import annotations
 
 import io
-import json
 import math
 import re
 import zipfile
@@ -18,23 +17,33 @@ from typing import Any
 import numpy as np
 
 from learning.pose_log import whole_records
-from learning.run_folder import even_indices, read_metrics
+from learning.run_folder import (
+    CONFIG_FILE,
+    EVENTS_FILE,
+    LOG_FILES,
+    METRICS_FILE,
+    PLOT_FILES,
+    POSE_FILES,
+    SUMMARY_FILE,
+    even_indices,
+    read_config,
+    read_metrics,
+    read_summary,
+)
 from learning.states import RunState
 from server.live.status import Status
 
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
-LOG_FILES = ("metrics.csv", "events.jsonl", "config.json", "summary.json")
-"""The files a run folder may be downloaded by (plus bundle.zip, which holds all of its files)."""
-POSE_FILES = ("pose.bin", "motoneurons.bin")
-"""The pose log (:mod:`learning.pose_log`): in bundle.zip, cut at its last whole record while live."""
-GROWING_FILES = ("metrics.csv", "events.jsonl")
+# The run folder's file names are learning.run_folder's: LOG_FILES can be downloaded one by one (and
+# bundle.zip holds them all, the pose log POSE_FILES cut at its last whole record while live).
+GROWING_FILES = (METRICS_FILE, EVENTS_FILE)
 """The logs a live run is still appending to: served up to their last complete line."""
-BUNDLE_EXTRAS = ("weights.png", "trajectory.png")
+BUNDLE_EXTRAS = PLOT_FILES
 MEDIA_TYPES = {
-    "metrics.csv": "text/csv",
-    "events.jsonl": "application/x-ndjson",
-    "config.json": "application/json",
-    "summary.json": "application/json",
+    METRICS_FILE: "text/csv",
+    EVENTS_FILE: "application/x-ndjson",
+    CONFIG_FILE: "application/json",
+    SUMMARY_FILE: "application/json",
 }
 
 
@@ -48,7 +57,7 @@ def run_dir(runs_dir: Path, run_id: str) -> Path:
         raise RunNotFound("not a valid run id")
     root = runs_dir.resolve()
     path = (root / run_id).resolve()
-    if path.parent != root or not path.is_dir() or not (path / "config.json").is_file():
+    if path.parent != root or not path.is_dir() or not (path / CONFIG_FILE).is_file():
         raise RunNotFound(f"no run {run_id!r}")
     return path
 
@@ -91,7 +100,7 @@ def describe_run(path: Path, current: Status | None = None) -> dict[str, Any]:
     """One row of the runs table. ``current`` is the worker's status (it describes the live run)."""
     doc: dict[str, Any] = {}
     try:
-        doc = json.loads((path / "config.json").read_text())
+        doc = read_config(path)
     except (OSError, ValueError):
         pass
     config = doc.get("config", {}) if isinstance(doc.get("config"), dict) else {}
@@ -105,25 +114,22 @@ def describe_run(path: Path, current: Status | None = None) -> dict[str, Any]:
         "failure": None,
         "files": sorted(p.name for p in path.iterdir() if p.is_file()),
     }
-    summary_path = path / "summary.json"
+    summary_path = path / SUMMARY_FILE
     if current is not None and current.run_id == path.name and not summary_path.exists():
         row["state"] = current.state
         row["sim_time_s"] = current.sim_time_s
         row["current"] = True
         return row
     row["current"] = False
-    if summary_path.exists():
-        try:
-            summary = json.loads(summary_path.read_text())
-            row["state"] = summary.get("state")
-            row["sim_time_s"] = summary.get("sim_time_s")
-            row["failure"] = summary.get("failure")
-            return row
-        except (OSError, ValueError):
-            pass
+    summary = read_summary(path)
+    if summary is not None:
+        row["state"] = summary.get("state")
+        row["sim_time_s"] = summary.get("sim_time_s")
+        row["failure"] = summary.get("failure")
+        return row
     # No (readable) summary and not the live run: the server stopped without closing it.
     row["state"] = RunState.INTERRUPTED
-    row["sim_time_s"] = _sim_time_from_metrics(path / "metrics.csv")
+    row["sim_time_s"] = _sim_time_from_metrics(path / METRICS_FILE)
     return row
 
 
@@ -133,10 +139,10 @@ def list_runs(runs_dir: Path, current: Status | None = None) -> list[dict[str, A
         return []
     rows = []
     for path in runs_dir.iterdir():
-        if path.is_dir() and RUN_ID_RE.fullmatch(path.name) and (path / "config.json").is_file():
+        if path.is_dir() and RUN_ID_RE.fullmatch(path.name) and (path / CONFIG_FILE).is_file():
             try:
                 row = describe_run(run_dir(runs_dir, path.name), current)
-                row["_mtime_ns"] = (path / "config.json").stat().st_mtime_ns
+                row["_mtime_ns"] = (path / CONFIG_FILE).stat().st_mtime_ns
             except (RunNotFound, OSError):
                 continue
             rows.append(row)
@@ -154,7 +160,7 @@ def bundle(path: Path, live: bool) -> bytes:
             file = path / name
             if not file.is_file():
                 continue
-            if live and name.endswith((".csv", ".jsonl")):
+            if live and name in GROWING_FILES:
                 data = read_complete(file)
             elif live and name in POSE_FILES:
                 data = whole_records(file)

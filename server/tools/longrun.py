@@ -13,7 +13,7 @@ from pathlib import Path
 
 import psutil
 
-from learning.run_folder import read_metrics
+from learning.run_folder import read_metrics, read_summary
 from server.tools.served import get_json, post, start_server, status, stop_server, wait_status
 from server.tools.viewer_probe import ReceiveOnlyViewer
 
@@ -46,7 +46,7 @@ def run_long(sample_s: float = 5.0) -> dict:
         finally:
             stop_server(proc, signal.SIGTERM)
         m = read_metrics(Path(runs_dir) / run_id)
-        summary = json.loads((Path(runs_dir) / run_id / "summary.json").read_text())
+        summary = read_summary(Path(runs_dir) / run_id)
     warm = [s[2] for s in samples if s[1] >= 300.0]
     return {
         "state": st["state"],
