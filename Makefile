@@ -1,20 +1,34 @@
 # Two commands (README quick start):
-#   make run    set up .venv and run the main job: the dashboard, with a paper run training
-#   make test   set up .venv with the test tools and run the test suite
+#   make run    set up .venv with what the dashboard needs and run the main job: the dashboard,
+#               with a paper run training
+#   make test   set up .venv with the test tools and run the fast suite (at most 3 minutes on 2 cores)
+# and, for CI and before a release:
+#   make test-slow  the slow and browser tests (a full served run, load, kills, Ray, chromium)
+#   make test-all   every test
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
+# One stamp per install: `make run` installs the package alone, `make test` its test extras too, and
+# neither stamp stands in for the other.
+RUN_STAMP := $(VENV)/.installed-run
+TEST_STAMP := $(VENV)/.installed-test
+FAST := not slow and not browser
 
-.PHONY: run test lint bench reproduce sweep vendor clean
+.PHONY: run test test-slow test-all lint bench reproduce sweep vendor clean
 
-$(STAMP): pyproject.toml
+$(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
-	touch $(STAMP)
 
-run: $(STAMP)
+$(RUN_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e .
+	touch $@
+
+$(TEST_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@
+
+run: $(RUN_STAMP)
 	$(BIN)/snakecpg serve
 
 # The browser tests drive Debian's chromium (never a downloaded browser build).
@@ -26,18 +40,26 @@ $(CHROMIUM):
 		echo "The browser tests need Debian's chromium: sudo apt-get install chromium"; exit 1; \
 	fi
 
-test: $(STAMP) $(CHROMIUM)
+lint: $(TEST_STAMP)
 	$(BIN)/ruff check sim learning server tests
 	$(BIN)/ruff format --check sim learning server tests
+
+test: $(TEST_STAMP) $(CHROMIUM) lint
+	$(BIN)/python -m pytest -m "$(FAST)"
+
+test-slow: $(TEST_STAMP) $(CHROMIUM)
+	$(BIN)/python -m pytest -m "slow or browser"
+
+test-all: $(TEST_STAMP) $(CHROMIUM) lint
 	$(BIN)/python -m pytest
 
-bench: $(STAMP)
+bench: $(RUN_STAMP)
 	$(BIN)/snakecpg bench
 
-reproduce: $(STAMP)
+reproduce: $(RUN_STAMP)
 	$(BIN)/snakecpg reproduce --seeds 5 --jobs 2
 
-sweep: $(STAMP)
+sweep: $(RUN_STAMP)
 	$(BIN)/snakecpg sweep --seeds 5 --jobs 2
 
 # The page's plotting library, vendored (the page fetches nothing from the internet).

@@ -13,6 +13,8 @@ import pytest
 
 from server.served import post, start_server, status, stop_server, wait_status
 
+pytestmark = pytest.mark.browser  # make test-slow (CI's second step)
+
 OUT = Path(__file__).resolve().parent.parent / "test-output"
 TIMEOUT_MS = 45_000
 

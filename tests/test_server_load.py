@@ -3,12 +3,16 @@
 bounded memory. (How much training slows under this load is a measurement, not a test:
 `python -m server.bench --load`.)"""
 
+import pytest
+
 from server.bench import load
 from server.served import post, wait_status
 
 LOAD_S = 60.0
 VIEWERS = 10
 REQUESTS_PER_S = 20
+
+pytestmark = pytest.mark.slow  # a minute of load: make test-slow
 
 
 def test_ten_viewers_and_twenty_requests_per_second_for_a_minute(serve):

@@ -1,7 +1,11 @@
 """Long run: a full 3000 s paper run served at max speed with a viewer connected (about two minutes).
 Every metrics row is present and the server's memory stays flat after warm-up."""
 
+import pytest
+
 from server.longrun import run_long
+
+pytestmark = pytest.mark.slow  # about two minutes: make test-slow
 
 
 def test_full_paper_run_served_with_a_viewer_keeps_every_row_and_flat_memory():
