@@ -1,17 +1,26 @@
-"""Shared fixtures: the real server as a process, the app in a TestClient, a browser, a viewer.
+"""Shared fixtures: a finished run, the CLI in this process, the real server as a process, the app in
+a TestClient, a browser.
 
+* ``finished_run``: one short real training run, finished (session scope): read it, or copy it
+  (:func:`copy_run`) to change it or to serve it.
+* ``snakecpg``: ``snakecpg(*args)`` runs the command line in this process (``server.cli.main``).
 * ``serve``: starts ``snakecpg serve`` (a real uvicorn + viser process, :mod:`server.served`) on free
   ports; stopped at the end of the test if the test did not stop it.
 * ``app_client``: builds the FastAPI app with its real lifespan (viser server + training worker) in
-  a TestClient; closed at the end of the module.
+  a TestClient, training at x1 unless told otherwise; closed at the end of the module.
 * ``browser``: Debian's chromium driven by Playwright (never a downloaded browser); fails, not
   skips, without it.
+
+Markers (pyproject.toml): ``slow`` and ``browser`` tests are left out of ``make test`` and run by
+``make test-slow`` (CI's second step).
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,9 +34,63 @@ from server.served import start_server, stop_server, wait_until
 
 BASE = "http://127.0.0.1"
 
-# Property tests: the suite's default, and a thorough run (HYPOTHESIS_PROFILE=thorough).
+# Property tests: 100 examples each in the suite (Hypothesis' own default, said here), and a thorough
+# run (HYPOTHESIS_PROFILE=thorough).
+settings.register_profile("default", max_examples=100)
 settings.register_profile("thorough", max_examples=3000, deadline=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+FINISHED_RUN = {"duration_s": 20.0, "friction_schedule": "0:1.0,10:0.1", "seed": 0}
+"""The shared finished run's config: 20 s (200 control steps), seed 0, friction 1.0 then 0.1 from
+10 s, the pose log on (the default)."""
+
+
+@pytest.fixture(scope="session")
+def finished_run(tmp_path_factory) -> Path:
+    """The folder of one real training run of :data:`FINISHED_RUN`, finished, plots drawn (about a
+    second of training, once per session). Read it; never change it: :func:`copy_run` it first."""
+    from learning.config import ExperimentConfig, from_dict
+    from learning.experiment import run_experiment
+
+    cfg = from_dict(ExperimentConfig, FINISHED_RUN)
+    trainer, summary = run_experiment(cfg, runs_dir=tmp_path_factory.mktemp("finished"), plots=True)
+    assert summary["state"] == "finished"
+    return trainer.run_dir
+
+
+def copy_run(run_dir: Path, runs_dir: Path, run_id: str | None = None) -> Path:
+    """Copy a run folder into ``runs_dir`` (as ``run_id``, or under its own id); the copy's path."""
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    return Path(shutil.copytree(run_dir, runs_dir / (run_id or run_dir.name)))
+
+
+@dataclass
+class Command:
+    """What ``snakecpg`` did: exit status and output, like subprocess.CompletedProcess."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@pytest.fixture
+def snakecpg(capsys) -> Callable[..., Command]:
+    """``snakecpg(*args)`` -> :class:`Command`: the command line run in this process
+    (``server.cli.main``; argparse's exits become the status), its output captured. A separate
+    process is for what needs one (a kill, a signal); ``test_cli`` runs the installed entry point
+    once."""
+    from server.cli import main
+
+    def run(*args: Any) -> Command:
+        capsys.readouterr()  # only this command's output
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse: 2 for bad arguments, 0 for --help
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        out, err = capsys.readouterr()
+        return Command(code, out, err)
+
+    return run
 
 
 @pytest.fixture
@@ -50,16 +113,23 @@ def serve(tmp_path: Path) -> Iterator[Callable[..., tuple[Any, str]]]:
 @pytest.fixture(scope="module")
 def app_client(tmp_path_factory) -> Iterator[Callable[..., TestClient]]:
     """``app_client(**settings)`` -> a TestClient of the app (lifespan running) with its runs in a
-    fresh folder (``client.runs_dir``); defaults: viser on port 0, max speed, no plots. Wait for
-    a status with :func:`wait_for_status`."""
+    fresh folder unless ``runs_dir`` is given (``client.runs_dir``); defaults: viser on port 0, x1
+    (real time: a run trains, but leaves the cores to the tests; ``speed=None`` is max), no plots.
+    Wait for a status with :func:`wait_for_status`."""
     stack = []
 
     def make(**settings: Any) -> TestClient:
-        runs = tmp_path_factory.mktemp("runs")
-        cfg = Settings(**{"runs_dir": runs, "viser_port": 0, "speed": None, "plots": False, **settings})
+        defaults = {"viser_port": 0, "speed": 1.0, "plots": False}
+        cfg = Settings(
+            **{
+                **defaults,
+                **settings,
+                "runs_dir": settings.get("runs_dir") or tmp_path_factory.mktemp("runs"),
+            }
+        )
         client = TestClient(create_app(cfg), base_url=BASE)
         client.__enter__()
-        client.runs_dir = runs
+        client.runs_dir = Path(cfg.runs_dir)
         stack.append(client)
         return client
 

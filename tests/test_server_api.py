@@ -1,7 +1,8 @@
 """The REST API through FastAPI's TestClient, with the real lifespan (viser server + training worker).
 
 One app serves most tests (starting one costs about a second); each test first puts the run in the
-state it needs. Runs are short and at "max" speed.
+state it needs. The app trains at x1 between tests (a core for the tests); a test that needs speed
+starts a run at "max" (``running``), set back to x1 after it.
 """
 
 import csv
@@ -28,7 +29,7 @@ def events(runs_dir, run_id):
 @pytest.fixture(scope="module")
 def client(app_client):
     c = app_client(base_config={"duration_s": 600.0})
-    wait_for(c, lambda st: st["state"] == "running")
+    c.first_run = wait_for(c, lambda st: st["state"] == "running")["run_id"]
     return c
 
 
@@ -39,11 +40,12 @@ def runs_dir(client):
 
 @pytest.fixture
 def running(client):
-    """A fresh long run at max speed."""
+    """A fresh long run at max speed (x1 again after the test, if it still runs)."""
     r = client.post("/api/runs", json={"seed": 1, "duration_s": 600.0})
     assert r.status_code == 201, r.text
     client.post("/api/speed", json={"factor": "max"})
-    return r.json()["run_id"]
+    yield r.json()["run_id"]
+    client.post("/api/speed", json={"factor": 1})  # 409 if the test ended the run: fine
 
 
 def test_health_info_and_status_advance(client, running):
@@ -294,15 +296,16 @@ def test_runs_list_and_downloads(client, running, runs_dir):
         "/api/runs/a%00b/metrics.csv",
     ],
 )
-def test_unknown_ids_and_traversal_are_404(client, running, path):
-    r = client.get(path.format(run=running))
+def test_unknown_ids_and_traversal_are_404(client, path):
+    # {run}: a real run's folder (the app's first run; whether it still trains does not matter).
+    r = client.get(path.format(run=client.first_run))
     assert r.status_code == 404, (path, r.status_code, r.text[:200])
     assert "[project]" not in r.text and "root:" not in r.text
 
 
-def test_dot_segments_are_resolved_by_the_client_never_reaching_files(client, running):
+def test_dot_segments_are_resolved_by_the_client_never_reaching_files(client):
     # "/api/runs/<id>/.." is normalised to "/api/runs/" (the runs list) before it is sent.
-    r = client.get(f"/api/runs/{running}/..")
+    r = client.get(f"/api/runs/{client.first_run}/..")
     assert r.status_code == 200 and isinstance(r.json(), list)
 
 

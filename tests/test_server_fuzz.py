@@ -1,4 +1,5 @@
-"""Hostile input: every endpoint of the OpenAPI schema fuzzed with hypothesis (a few hundred cases).
+"""Hostile input: every endpoint of the OpenAPI schema fuzzed with hypothesis (100 cases in the
+suite, as many as the profile says: HYPOTHESIS_PROFILE=thorough runs 3000).
 
 No 5xx (the TestClient re-raises server errors, so one fails the test), every rejection is a 4xx
 that says what was wrong, and the training run's metrics continue without a gap.
@@ -95,7 +96,7 @@ def test_fuzz_every_endpoint(fuzzed):
     assert len(ops) >= 10, ops
     seen_runs = set()
 
-    @settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck))
+    @settings(deadline=None, suppress_health_check=list(HealthCheck))  # max_examples: the profile's
     @given(op=st.sampled_from(ops), body=bodies, run_id=run_ids, raw=st.booleans())
     def fuzz(op, body, run_id, raw):
         method, path = op
