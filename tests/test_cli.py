@@ -1,4 +1,5 @@
-"""The real `snakecpg` command, run as a subprocess with tiny budgets."""
+"""The real `snakecpg` command with tiny budgets: run in this process (``server.cli.main``, the
+``snakecpg`` fixture), and once as the installed entry point in a process of its own."""
 
 import json
 import subprocess
@@ -7,15 +8,19 @@ from pathlib import Path
 
 import pytest
 
-SNAKECPG = [sys.executable, "-m", "server.cli"]
+
+def test_the_installed_entry_point_runs():
+    """The console script pip installed (``[project.scripts]``) starts and lists the commands."""
+    script = Path(sys.executable).with_name("snakecpg")
+    out = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "usage: snakecpg" in out.stdout
+    for command in ("train", "serve", "experiment", "reproduce", "sweep", "gait", "replay", "bench"):
+        assert command in out.stdout, command
 
 
-def run(*args, cwd=None, timeout=300):
-    return subprocess.run([*SNAKECPG, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout)
-
-
-def test_train_writes_a_run_folder_and_prints_it(tmp_path):
-    out = run(
+def test_train_writes_a_run_folder_and_prints_it(tmp_path, snakecpg):
+    out = snakecpg(
         "train",
         "--duration",
         "3",
@@ -37,10 +42,10 @@ def test_train_writes_a_run_folder_and_prints_it(tmp_path):
     assert not (run_dir / "weights.png").exists()
 
 
-def test_train_with_toml_config_and_headings(tmp_path):
+def test_train_with_toml_config_and_headings(tmp_path, snakecpg):
     cfg = tmp_path / "c.toml"
     cfg.write_text("duration_s = 1.0\n[learner]\nsigma = 0.06\n")
-    out = run(
+    out = snakecpg(
         "train",
         "--config",
         str(cfg),
@@ -69,33 +74,33 @@ def test_train_with_toml_config_and_headings(tmp_path):
         (["--seed", "-1"], "seed"),
     ],
 )
-def test_bad_input_fails_before_simulating(tmp_path, args, message):
-    out = run("train", *args, "--runs-dir", str(tmp_path), "--quiet", timeout=60)
+def test_bad_input_fails_before_simulating(tmp_path, snakecpg, args, message):
+    out = snakecpg("train", *args, "--runs-dir", str(tmp_path), "--quiet")
     assert out.returncode == 2
     assert message in out.stderr
     assert not any(tmp_path.iterdir())  # nothing was started
 
 
-def test_unknown_toml_key_is_named(tmp_path):
+def test_unknown_toml_key_is_named(tmp_path, snakecpg):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[learner]\nalpha = 3\n")
-    out = run("train", "--config", str(cfg), "--runs-dir", str(tmp_path / "r"), "--quiet", timeout=60)
+    out = snakecpg("train", "--config", str(cfg), "--runs-dir", str(tmp_path / "r"), "--quiet")
     assert out.returncode == 2 and "learner.alpha" in out.stderr
 
 
-def test_non_finite_argument_is_rejected(tmp_path):
-    out = run("train", "--duration", "nan", "--runs-dir", str(tmp_path), timeout=60)
+def test_non_finite_argument_is_rejected(tmp_path, snakecpg):
+    out = snakecpg("train", "--duration", "nan", "--runs-dir", str(tmp_path))
     assert out.returncode == 2 and "finite" in out.stderr
 
 
-def test_a_non_finite_adaptation_control_is_rejected_before_any_run(tmp_path):
-    out = run("reproduce", "--seeds", "1", "--adaptation-w3", "0.1,inf", "--runs-dir", str(tmp_path))
+def test_a_non_finite_adaptation_control_is_rejected_before_any_run(tmp_path, snakecpg):
+    out = snakecpg("reproduce", "--seeds", "1", "--adaptation-w3", "0.1,inf", "--runs-dir", str(tmp_path))
     assert out.returncode == 2 and "--adaptation-w3" in out.stderr and "finite" in out.stderr
     assert not any(tmp_path.iterdir())
 
 
-def test_bench_json_has_the_documented_keys():
-    out = run("bench", "--json", "--sim-seconds", "0.5", "--repeats", "1")
+def test_bench_json_has_the_documented_keys(snakecpg):
+    out = snakecpg("bench", "--json", "--sim-seconds", "0.5", "--repeats", "1")
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     for key in ("physics_rtf", "cpg_rtf", "training_rtf", "training_over_physics"):

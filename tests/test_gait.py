@@ -1,11 +1,11 @@
 """The open-loop gait scan (`snakecpg gait`): what it measures, its criteria, and its JSON.
 
 The whole scan over the friction range is a command (README "Open-loop gait"); here the criteria are
-checked on the physics at three frictions, and the criteria logic on made-up rows."""
+checked on the physics at three frictions (slow: 16 crawls of 35 s, make test-slow; the fast set has
+the physics' forward crawl and turns in test_coupled and the commands' short scans here), and the
+criteria logic on made-up rows."""
 
 import json
-import subprocess
-import sys
 from dataclasses import replace
 
 import pytest
@@ -35,6 +35,7 @@ def rows():
     return gait_scan(ExperimentConfig(), runs, seconds=30.0, settle_s=5.0, jobs=2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mu", FRICTIONS)
 def test_the_gait_is_a_snakes_at_this_friction(rows, mu):
     """Forward (> 0.1 m/s) and straight (|turn| <= 1 deg/s) with symmetric drive; the wave reaches the
@@ -50,6 +51,7 @@ def test_the_gait_is_a_snakes_at_this_friction(rows, mu):
     assert straight["reward"] < straight["speed_mps"]
 
 
+@pytest.mark.slow
 def test_it_grips_then_slips(rows):
     """A wheeled snake is pushed by its wheels' sideways grip: faster at friction 1 than at 0.1."""
     assert grips_then_slips(rows) is True
@@ -89,25 +91,10 @@ def test_the_criteria_say_which_property_failed():
     assert best_common_drive(landscape) == {0.1: 0.5}
 
 
-def test_gait_command_json_has_the_documented_fields():
-    out = subprocess.run(
-        [sys.executable, "-m", "server.cli", "gait", "--json", "--frictions", "0.3", "--differences", "0.2"]
-        + [
-            "--common",
-            "0.4",
-            "--seconds",
-            "2",
-            "--settle-s",
-            "1",
-            "--jobs",
-            "1",
-            "--wander",
-            "--wander-seconds",
-            "20",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
+def test_gait_command_json_has_the_documented_fields(snakecpg):
+    out = snakecpg(
+        *["gait", "--json", "--frictions", "0.3", "--differences", "0.2", "--common", "0.4"],
+        *["--seconds", "2", "--settle-s", "1", "--jobs", "1", "--wander", "--wander-seconds", "20"],
     )
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout.strip().splitlines()[-1])
@@ -132,13 +119,8 @@ def test_gait_command_json_has_the_documented_fields():
 
 
 @pytest.mark.parametrize("frictions", ["0.3,11", "0,0.5", "nan"])
-def test_gait_command_refuses_frictions_out_of_range(frictions):
-    bad = subprocess.run(
-        [sys.executable, "-m", "server.cli", "gait", "--frictions", frictions],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+def test_gait_command_refuses_frictions_out_of_range(snakecpg, frictions):
+    bad = snakecpg("gait", "--frictions", frictions)
     assert bad.returncode == 2 and "--frictions" in bad.stderr
 
 
@@ -175,22 +157,14 @@ def test_a_higher_drive_costs_torque_at_once_and_pays_in_speed_later():
     assert down["steady_gain"] < 0
 
 
-def test_gait_command_step_flag_adds_the_step_response():
-    out = subprocess.run(
-        [sys.executable, "-m", "server.cli", "gait", "--json", "--frictions", "1.0", "--differences", "0.1"]
-        + ["--common", "0.6", "--seconds", "2", "--settle-s", "1", "--jobs", "1", "--step", "0.1"],
-        capture_output=True,
-        text=True,
-        timeout=120,
+def test_gait_command_step_flag_adds_the_step_response(snakecpg):
+    out = snakecpg(
+        *["gait", "--json", "--frictions", "1.0", "--differences", "0.1", "--common", "0.6"],
+        *["--seconds", "2", "--settle-s", "1", "--jobs", "1", "--step", "0.1"],
     )
     assert out.returncode == 0, out.stderr
     step = json.loads(out.stdout.strip().splitlines()[-1])["step"]
     assert [(s["friction"], s["step"]) for s in step] == [(1.0, 0.1)]
     assert set(step[0]) >= {"windows", "discounted_gain", "steady_gain", "pays_after_s", "base_reward"}
-    bad = subprocess.run(
-        [sys.executable, "-m", "server.cli", "gait", "--step", "0.5"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    bad = snakecpg("gait", "--step", "0.5")
     assert bad.returncode == 2 and "--step" in bad.stderr

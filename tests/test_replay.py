@@ -1,9 +1,13 @@
-"""A run replays exactly from its config.json and events.jsonl."""
+"""A run replays exactly from its config.json and events.jsonl.
+
+One run with two user changes (module scope) is replayed by every test; the test that edits its
+events edits a copy."""
 
 import json
-import subprocess
-import sys
+import shutil
 from pathlib import Path
+
+import pytest
 
 from learning.config import ExperimentConfig, from_dict
 from learning.experiment import Trainer
@@ -25,8 +29,14 @@ def run_with_user_changes(runs_dir: Path) -> Path:
     return trainer.run_dir
 
 
-def test_replay_reproduces_metrics_exactly(tmp_path):
-    original = run_with_user_changes(tmp_path / "runs")
+@pytest.fixture(scope="module")
+def changed_run(tmp_path_factory) -> Path:
+    """:func:`run_with_user_changes`, once for the module: read it, or copy it to change it."""
+    return run_with_user_changes(tmp_path_factory.mktemp("runs"))
+
+
+def test_replay_reproduces_metrics_exactly(tmp_path, changed_run):
+    original = changed_run
     cfg, interventions, last_t = load_run(original)
     assert [(t, mu) for t, mu, _ in interventions] == [(1.5, 0.4), (5.5, 0.7)]
     assert last_t == 8.0 and cfg.seed == 3
@@ -38,9 +48,9 @@ def test_replay_reproduces_metrics_exactly(tmp_path):
     assert sources == ["replay of api", "schedule", "replay of viser"]
 
 
-def test_replay_without_the_interventions_differs(tmp_path):
+def test_replay_without_the_interventions_differs(tmp_path, changed_run):
     """The check has teeth: dropping the recorded changes gives a different metrics.csv."""
-    original = run_with_user_changes(tmp_path / "runs")
+    original = Path(shutil.copytree(changed_run, tmp_path / "runs" / changed_run.name))
     events = original / "events.jsonl"
     kept = [x for x in events.read_text().splitlines() if '"source": "viser"' not in x]
     events.write_text("\n".join(kept) + "\n")
@@ -49,21 +59,7 @@ def test_replay_without_the_interventions_differs(tmp_path):
     assert result["first_differing_line"] == 56  # header + 55 rows before the dropped change
 
 
-def test_replay_command(tmp_path):
-    original = run_with_user_changes(tmp_path / "runs")
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "server.cli",
-            "replay",
-            str(original),
-            "--runs-dir",
-            str(tmp_path / "replays"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+def test_replay_command(tmp_path, changed_run, snakecpg):
+    out = snakecpg("replay", changed_run, "--runs-dir", tmp_path / "replays")
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["identical"] is True
