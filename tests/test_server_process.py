@@ -1,21 +1,18 @@
-"""`snakecpg serve` as a real uvicorn process: health, status, clean SIGINT / SIGTERM, restart."""
+"""`snakecpg serve` as a real uvicorn process: health, status, clean SIGINT / SIGTERM, restart; and,
+in this process, what it refuses before anything starts (a public host without a token, a taken
+port)."""
 
 import csv
 import json
 import signal
 import socket
-import subprocess
-import sys
 import urllib.error
 import urllib.request
-from pathlib import Path
 
 import pytest
 
 from learning.experiment import METRIC_COLUMNS
 from server.served import free_port, get, listening_addresses, post, status, stop_server, wait_status
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path, serve):
@@ -64,33 +61,21 @@ def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path,
     assert sorted(p.name for p in tmp_path.iterdir()) == [run_id]  # no run was started
 
 
-def test_serve_refuses_a_public_host_without_a_token(tmp_path):
-    out = subprocess.run(
-        [sys.executable, "-m", "server.cli", "serve", "--host", "0.0.0.0", "--port", str(free_port())]
-        + ["--runs-dir", str(tmp_path / "runs")],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env={"PATH": "/usr/bin:/bin"},
-    )
+def test_serve_refuses_a_public_host_without_a_token(tmp_path, snakecpg, monkeypatch):
+    # In this process (refused before anything starts), without a token in the environment.
+    monkeypatch.delenv("SNAKECPG_TOKEN", raising=False)
+    out = snakecpg("serve", "--host", "0.0.0.0", "--port", free_port(), "--runs-dir", tmp_path / "runs")
     assert out.returncode == 2
     assert "token" in out.stderr and "SNAKECPG_TOKEN" in out.stderr
     assert not (tmp_path / "runs").exists()
 
 
-def test_serve_reports_a_taken_port(tmp_path):
+def test_serve_reports_a_taken_port(tmp_path, snakecpg):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()
         port = s.getsockname()[1]
-        out = subprocess.run(
-            [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--runs-dir", str(tmp_path)],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
+        out = snakecpg("serve", "--port", port, "--runs-dir", tmp_path)  # fails before anything starts
     assert out.returncode == 1 and "cannot listen" in out.stderr
     assert not any(tmp_path.iterdir())
 

@@ -343,7 +343,7 @@ def test_files_invalid_toml_or_missing_are_rejected(tmp_path):
 
 
 # ---------------------------------------------------------------------- the shipped experiments
-def test_every_shipped_experiment_loads_and_is_listed():
+def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
     """The five shipped experiments load, have the run counts their descriptions give, are found by
     name, and ``snakecpg experiment list`` prints each with its count."""
     expected = {
@@ -361,13 +361,7 @@ def test_every_shipped_experiment_loads_and_is_listed():
         assert len(study.runs()) == n == expected[name]
         assert study.success is not None
         assert find_study(name).runs() == study.runs()
-    out = subprocess.run(
-        [sys.executable, "-m", "server.cli", "experiment", "list"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    out = snakecpg("experiment", "list")
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     for name, n in expected.items():

@@ -3,8 +3,6 @@ steering grid and the frozen-policy evaluation behind the adaptation check (tiny
 real experiments are commands, README "Results")."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -48,15 +46,13 @@ def test_a_frozen_policy_is_evaluated_without_learning():
     assert zero != frozen
 
 
-def test_sweep_grid_command(tmp_path):
+def test_sweep_grid_command(tmp_path, snakecpg):
     """snakecpg sweep runs its experiment into an experiment folder (the runs, experiment.json) and
     prints its table; run again, it keeps the finished runs; a bad condition is refused first."""
     exp = tmp_path / "exp"
-    cmd = [sys.executable, "-m", "server.cli", "sweep", "--frictions", "0.2,1.0", "--offsets", "30,-30"]
+    cmd = ["sweep", "--frictions", "0.2,1.0", "--offsets", "30,-30"]
     cmd += ["--seeds", "1", "--run-duration", "4", "--jobs", "1", "--runs-dir", str(exp), "--quiet"]
-    out = subprocess.run(
-        cmd + ["--out", str(tmp_path / "r.json")], capture_output=True, text=True, timeout=300
-    )
+    out = snakecpg(*cmd, "--out", tmp_path / "r.json")
     assert out.returncode == 0, out.stderr
     results = json.loads((tmp_path / "r.json").read_text())
     assert [(r["condition"], r["offset_deg"]) for r in results] == [
@@ -78,27 +74,23 @@ def test_sweep_grid_command(tmp_path):
         assert config["initial_heading_deg"] == r["offset_deg"] and config["duration_s"] == 4.0
     csv = folder / "runs" / results[0]["run_id"] / "metrics.csv"
     written = csv.stat().st_mtime_ns
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    again = snakecpg(*cmd)
     assert again.returncode == 0, again.stderr
     assert csv.stat().st_mtime_ns == written  # kept, not run again
     assert again.stdout.splitlines()[-6:] == out.stdout.splitlines()[-6:]  # the same table
-    bad = subprocess.run(
-        [sys.executable, "-m", "server.cli", "sweep", "--conditions", "mu0.5,bogus", "--runs-dir", str(exp)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    bad = snakecpg("sweep", "--conditions", "mu0.5,bogus", "--runs-dir", exp)
     assert bad.returncode == 2 and "bogus" in bad.stderr
 
 
-def test_reproduce_command_runs_the_seeds_and_one_run_without_learning(tmp_path):
+def test_reproduce_command_runs_the_seeds_and_one_run_without_learning(tmp_path, snakecpg):
     """snakecpg reproduce: every seed learns, the extra run of the first seed does not (its weights
     stay at their start), the table and the experiment report come from the same folder."""
     exp = tmp_path / "exp"
-    cmd = [sys.executable, "-m", "server.cli", "reproduce", "--seeds", "2", "--duration-s", "6"]
-    cmd += ["--friction-schedule", "0:1.0,3:0.1", "--learner.actor-warmup-s", "1", "--jobs", "2"]
+    cmd = ["reproduce", "--seeds", "2", "--duration-s", "6"]
+    # --jobs 1: the runs in this process (the spawn pool of --jobs 2 is test_study's local_run).
+    cmd += ["--friction-schedule", "0:1.0,3:0.1", "--learner.actor-warmup-s", "1", "--jobs", "1"]
     cmd += ["--runs-dir", str(exp), "--quiet", "--out", str(tmp_path / "r.json")]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    out = snakecpg(*cmd)
     assert out.returncode == 0, out.stderr
     results = json.loads((tmp_path / "r.json").read_text())
     assert [(r["seed"], r["learning"]) for r in results] == [(0, True), (1, True), (0, False)]
@@ -107,12 +99,7 @@ def test_reproduce_command_runs_the_seeds_and_one_run_without_learning(tmp_path)
     assert "learning runs meeting the criterion in every phase:" in out.stdout
     assert "/2 (95% CI" in out.stdout  # the two learning runs are counted, not the frozen one
     (folder,) = exp.iterdir()
-    report = subprocess.run(
-        [sys.executable, "-m", "server.cli", "experiment", "report", str(folder), "--json", "--no-figures"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    report = snakecpg("experiment", "report", folder, "--json", "--no-figures")
     assert report.returncode == 0, report.stderr
     cells = {c["cell"]: c["n_done"] for c in json.loads(report.stdout)["cells"]}
     assert cells == {"case=learning": 2, "case=no learning": 1}
