@@ -40,22 +40,35 @@ settings.register_profile("default", max_examples=100)
 settings.register_profile("thorough", max_examples=3000, deadline=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
-FINISHED_RUN = {"duration_s": 20.0, "friction_schedule": "0:1.0,10:0.1", "seed": 0}
-"""The shared finished run's config: 20 s (200 control steps), seed 0, friction 1.0 then 0.1 from
-10 s, the pose log on (the default)."""
+FINISHED_RUN_S = 20.0
+FINISHED_CHANGE_S = 10.0
+FINISHED_RUN = {
+    "duration_s": FINISHED_RUN_S,
+    "friction_schedule": f"0:1.0,{FINISHED_CHANGE_S:g}:0.1",
+    "seed": 0,
+}
+"""The shared finished run's config: 20 s (200 control steps of 0.1 s), seed 0, friction 1.0 then
+0.1 from 10 s, the pose log on (the default)."""
+
+
+@dataclass(frozen=True)
+class FinishedRun:
+    run_dir: Path
+    run_id: str  # the Trainer's
+    summary: dict  # as run_experiment returned it
 
 
 @pytest.fixture(scope="session")
-def finished_run(tmp_path_factory) -> Path:
-    """The folder of one real training run of :data:`FINISHED_RUN`, finished, plots drawn (about a
-    second of training, once per session). Read it; never change it: :func:`copy_run` it first."""
+def finished_run(tmp_path_factory) -> FinishedRun:
+    """One real training run of :data:`FINISHED_RUN`, finished, its plots drawn (about a second of
+    training, once per session). Read it; never change it: :func:`copy_run` it first."""
     from learning.config import ExperimentConfig, from_dict
     from learning.experiment import run_experiment
 
     cfg = from_dict(ExperimentConfig, FINISHED_RUN)
     trainer, summary = run_experiment(cfg, runs_dir=tmp_path_factory.mktemp("finished"), plots=True)
     assert summary["state"] == "finished"
-    return trainer.run_dir
+    return FinishedRun(trainer.run_dir, trainer.run_id, summary)
 
 
 def copy_run(run_dir: Path, runs_dir: Path, run_id: str | None = None) -> Path:

@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import FINISHED_CHANGE_S, FINISHED_RUN_S
 
 from learning.config import ExperimentConfig, from_dict
 from learning.experiment import METRIC_COLUMNS, Trainer, run_experiment
@@ -19,16 +20,12 @@ def short(duration_s: float = 12.0, **kw) -> ExperimentConfig:
     )
 
 
-@pytest.fixture(scope="module")
-def short_run(tmp_path_factory):
-    runs = tmp_path_factory.mktemp("runs")
-    trainer, summary = run_experiment(short(), runs_dir=runs, plots=True)
-    return trainer, summary
+# The first three tests read the suite's shared finished run (conftest.FINISHED_RUN: 20 s, friction
+# 1.0 then 0.1 from 10 s, seed 0, run by run_experiment with its plots).
 
 
-def test_run_folder_has_every_file(short_run):
-    trainer, _ = short_run
-    names = {p.name for p in trainer.run_dir.iterdir()}
+def test_run_folder_has_every_file(finished_run):
+    names = {p.name for p in finished_run.run_dir.iterdir()}
     assert {
         "config.json",
         "metrics.csv",
@@ -37,42 +34,41 @@ def test_run_folder_has_every_file(short_run):
         "weights.png",
         "trajectory.png",
     } <= names
-    doc = json.loads((trainer.run_dir / "config.json").read_text())
-    assert doc["seed"] == 0 and doc["config"]["duration_s"] == 12.0
+    doc = json.loads((finished_run.run_dir / "config.json").read_text())
+    assert doc["seed"] == 0 and doc["config"]["duration_s"] == FINISHED_RUN_S
     assert {"mujoco", "numpy", "numba", "python"} <= set(doc["versions"])
 
 
-def test_metrics_rows_cover_the_run(short_run):
-    trainer, _ = short_run
-    with open(trainer.run_dir / "metrics.csv") as fh:
+def test_metrics_rows_cover_the_run(finished_run):
+    with open(finished_run.run_dir / "metrics.csv") as fh:
         rows = list(csv.reader(fh))
     assert tuple(rows[0]) == METRIC_COLUMNS
-    m = read_metrics(trainer.run_dir)
-    assert len(m["t_s"]) == 120  # one row per 0.1 s control step
+    m = read_metrics(finished_run.run_dir)
+    assert len(m["t_s"]) == round(FINISHED_RUN_S / 0.1) == 200  # one row per 0.1 s control step
     assert np.allclose(np.diff(m["t_s"]), 0.1)
-    assert m["t_s"][-1] == pytest.approx(12.0)
+    assert m["t_s"][-1] == pytest.approx(FINISHED_RUN_S)
     assert np.all(np.isfinite(np.column_stack(list(m.values()))))
-    # The scheduled friction change shows in the rows from 6 s on.
-    assert set(m["friction"][m["t_s"] <= 6.0]) == {1.0}
-    assert set(m["friction"][m["t_s"] > 6.05]) == {0.1}
+    # The scheduled friction change shows in the rows from 10 s on.
+    assert set(m["friction"][m["t_s"] <= FINISHED_CHANGE_S]) == {1.0}
+    assert set(m["friction"][m["t_s"] > FINISHED_CHANGE_S + 0.05]) == {0.1}
     # Drives stay inside the CPG's oscillating range.
     assert m["u_ln"].min() >= 0.2 and m["u_ln"].max() <= 0.9
 
 
-def test_events_and_summary(short_run):
-    trainer, summary = short_run
-    events = [json.loads(line) for line in (trainer.run_dir / "events.jsonl").read_text().splitlines()]
+def test_events_and_summary(finished_run):
+    run_dir, summary = finished_run.run_dir, finished_run.summary
+    events = [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
     kinds = [e["event"] for e in events]
     assert kinds[0] == "run_started" and kinds[-1] == "run_ended"
     change = next(e for e in events if e["event"] == "friction_changed")
-    assert change["t_s"] == pytest.approx(6.0) and change["friction"] == 0.1
-    on_disk = json.loads((trainer.run_dir / "summary.json").read_text())
-    assert on_disk["run_id"] == trainer.run_id == summary["run_id"]
-    assert on_disk["sim_time_s"] == pytest.approx(12.0)
+    assert change["t_s"] == pytest.approx(FINISHED_CHANGE_S) and change["friction"] == 0.1
+    on_disk = json.loads((run_dir / "summary.json").read_text())
+    assert on_disk["run_id"] == finished_run.run_id == summary["run_id"] == run_dir.name
+    assert on_disk["sim_time_s"] == pytest.approx(FINISHED_RUN_S)
     assert on_disk["real_time_factor"] > 0
     phases = on_disk["phases"]
     assert [p["friction"] for p in phases] == [1.0, 0.1]
-    assert phases[0]["start_s"] == 0.0 and phases[1]["start_s"] == pytest.approx(6.0)
+    assert phases[0]["start_s"] == 0.0 and phases[1]["start_s"] == pytest.approx(FINISHED_CHANGE_S)
     for p in phases:
         assert len(p["final_weights"]) == 3
         for key in (
@@ -144,6 +140,7 @@ def test_s5_is_the_centroid_velocity_along_the_target():
     assert abs(np.mean([r.features[4] for r in records[31:]])) < 0.3
 
 
+@pytest.mark.slow  # 400 s of training (14 s quiet, 30 s on a busy 2-core machine): make test-slow
 def test_learning_steers_toward_the_target():
     """Started 45 deg off at friction 0.1, the learner brings the heading within 10 deg in 200 s;
     with learning disabled the snake stays far off (it keeps its heading, give or take the drift of
@@ -172,7 +169,9 @@ def test_learning_steers_toward_the_target():
 def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path, monkeypatch):
     """Logs go to disk, not to lists: once the statistics window (shortened here to 20 s) is full,
     50 s more of training leave the traced Python heap (almost) unchanged. Keeping each step's
-    record (about 0.5 kB) would add some 250 kB."""
+    record (about 0.5 kB) would add some 250 kB. Both readings follow a flush: the rows collected
+    for the next write (up to 0.5 s of wall time's worth, over 100 on a slow or busy machine) are
+    not what is measured."""
     import tracemalloc
 
     import learning.phases as phases
@@ -184,9 +183,11 @@ def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path, monkeypatch):
     try:
         for _ in range(300):  # 30 s: the phase's 20 s window is full
             trainer.step()
+        trainer.flush()
         full, _ = tracemalloc.get_traced_memory()
         for _ in range(500):
             trainer.step()
+        trainer.flush()
         later, _ = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()

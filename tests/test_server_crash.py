@@ -1,20 +1,24 @@
-"""Crash durability: SIGKILL the server mid-run, start it again. The run is listed as interrupted,
-its metrics.csv parses completely and reaches to within about a second of the kill."""
+"""Crash durability: SIGKILL the server (a real `snakecpg serve`) mid-run, start the app again on its
+folder. The run is listed as interrupted, its metrics.csv parses completely and reaches to within
+about a second of the kill."""
 
 import json
 import signal
 import time
 
 from learning.run_folder import read_metrics
-from server.served import get, post, status, wait_status
+from server.served import post, status, wait_status
 
 
-def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path, serve):
+def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path, serve, app_client):
     runs = tmp_path / "runs"
     proc, base = serve(runs)
-    post(base, "/api/speed", {"factor": 10})
+    # Past 20 s of sim time at max speed (so a kill that lost everything would show), then the
+    # last second before the kill at x10, where a second of wall time is 10 s of sim time.
+    post(base, "/api/speed", {"factor": "max"})
     st = wait_status(base, lambda s: s["state"] == "running" and s["sim_time_s"] > 20.0, timeout_s=60)
     run_id = st["run_id"]
+    post(base, "/api/speed", {"factor": 10})
     time.sleep(1.0)
     sim_at_kill = status(base)["sim_time_s"]
     proc.send_signal(signal.SIGKILL)
@@ -30,9 +34,9 @@ def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path, serve):
     assert events[0]["event"] == "run_started"
     assert not (run_dir / "summary.json").exists()
 
-    proc, base = serve(runs, "--no-autostart")
-    rows = json.loads(get(base, "/api/runs")[1])
+    restarted = app_client(runs_dir=runs, autostart=False)  # in this process, on the same folder
+    rows = restarted.get("/api/runs").json()
     row = next(r for r in rows if r["run_id"] == run_id)
     assert row["state"] == "interrupted"
-    code, body = get(base, f"/api/runs/{run_id}/metrics.csv")
-    assert code == 200 and body.decode() == text
+    r = restarted.get(f"/api/runs/{run_id}/metrics.csv")
+    assert r.status_code == 200 and r.text == text

@@ -2,8 +2,9 @@
 browser's own view state (``/api/views/<key>``), and the viewer drawing a keyed viser client's own
 scene from the pose log; then a training process killed mid-run, served afterwards.
 
-One app (real lifespan: viser server + worker) serves most tests; its autostarted run (20 s at max
-speed, friction 1.0 then 0.1 from 10 s) finishes in a few seconds and is the run they all read.
+One app (real lifespan: viser server + worker, no autostarted run) serves most tests; the run they
+all read is a copy of the suite's shared finished run in its runs folder (conftest.FINISHED_RUN:
+20 s, friction 1.0 then 0.1 from 10 s).
 """
 
 import inspect
@@ -16,24 +17,22 @@ import subprocess
 import sys
 import threading
 import time
-import urllib.error
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import wait_for_status
+from conftest import FINISHED_CHANGE_S, FINISHED_RUN_S, copy_run, wait_for_status
 
 from learning.config import ExperimentConfig, from_dict
 from learning.pose_log import POSE_FILE, POSE_MAGIC, PoseLog, read_layout
 from learning.run_folder import read_metrics
 from server.frames import link_centres
-from server.served import get, get_json
 from server.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
 
 ROOT = Path(__file__).resolve().parent.parent
-RUN_S = 20.0
-CHANGE_S = 10.0
+RUN_S = FINISHED_RUN_S
+CHANGE_S = FINISHED_CHANGE_S
 DT_S = 0.1
 N_LINKS = 10
 KEY = "0123456789abcdef0123456789abcdef"
@@ -42,11 +41,12 @@ MODEL = from_dict(ExperimentConfig, {}).system.model
 
 
 @pytest.fixture(scope="module")
-def client(app_client):
-    """The app, once its first run has finished: ``client.run_id``, ``client.metrics``."""
-    c = app_client(base_config={"duration_s": RUN_S, "friction_schedule": f"0:1.0,{CHANGE_S:g}:0.1"})
-    st = wait_for_status(c, lambda s: s["state"] == "finished", 60.0)
-    c.run_id = st["run_id"]
+def client(app_client, finished_run):
+    """The app with a finished run in its folder: ``client.run_id``, ``client.metrics``. The runs the
+    tests start train at max speed (they must finish or grow quickly; each is over, or paused, by the
+    end of its test)."""
+    c = app_client(autostart=False, speed=None)
+    c.run_id = copy_run(finished_run.run_dir, c.runs_dir).name
     c.metrics = read_metrics(c.runs_dir / c.run_id)
     return c
 
@@ -492,9 +492,9 @@ def test_views_need_no_token_but_controls_still_do(app_client):
 
 
 # ---------------------------------------------------------------------- a killed training process
-def test_a_killed_run_keeps_a_readable_pose_log_and_is_served(tmp_path, serve):
+def test_a_killed_run_keeps_a_readable_pose_log_and_is_served(tmp_path, app_client):
     """SIGKILL a real ``snakecpg train`` mid-run: pose.bin ends on a whole record that agrees with
-    metrics.csv, and a server started on the folder lists the run as interrupted and serves its poses."""
+    metrics.csv, and the app started on the folder lists the run as interrupted and serves its poses."""
     runs = tmp_path / "runs"
     cmd = [sys.executable, "-m", "server.cli", "train", "--duration-s", "300", "--runs-dir", str(runs)]
     proc = subprocess.Popen(
@@ -539,16 +539,15 @@ def test_a_killed_run_keeps_a_readable_pose_log_and_is_served(tmp_path, serve):
     common = [step_of(m, t) for t in times]
     np.testing.assert_allclose(kin_heads[:, 0], m["head_x_m"][common], rtol=0, atol=1e-3)
 
-    _, base = serve(runs, "--no-autostart")
+    served = app_client(runs_dir=runs, autostart=False)  # the app (in this process) on the folder
     run_id = run_dir.name
-    (row,) = get_json(base, "/api/runs")
+    (row,) = served.get("/api/runs").json()
     assert row["run_id"] == run_id and row["state"] == "interrupted"
-    doc = get_json(base, f"/api/runs/{run_id}/pose?t_s={last_t!r}")
+    doc = served.get(f"/api/runs/{run_id}/pose?t_s={last_t!r}").json()
     assert doc["t_s"] == pytest.approx(last_t, abs=1e-6) and doc["step"] == last_i
     np.testing.assert_allclose(doc["head_xy"], last_q[:2], rtol=0, atol=1e-5)
-    timeline = get_json(base, f"/api/runs/{run_id}/timeline")
+    timeline = served.get(f"/api/runs/{run_id}/timeline").json()
     assert timeline["t_end_s"] == pytest.approx(last_t) and timeline["live"] is False
-    with pytest.raises(urllib.error.HTTPError) as info:
-        get(base, f"/api/runs/{run_id}/pose?t_s={last_t + 1.0!r}")
-    assert info.value.code == 422
-    assert json.loads(info.value.read())["detail"][0]["range"][1] == pytest.approx(last_t)
+    r = served.get(f"/api/runs/{run_id}/pose?t_s={last_t + 1.0!r}")
+    assert r.status_code == 422
+    assert r.json()["detail"][0]["range"][1] == pytest.approx(last_t)
