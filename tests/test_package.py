@@ -1,11 +1,18 @@
 """The project as a built package: the wheel holds the dashboard page, and the page is served from an
-installed copy (not from the source tree, which only an editable install would have)."""
+installed copy (not from the source tree, which only an editable install would have).
+
+Slow (make test-slow): pip builds the wheel from a copy of the tree and a fresh interpreter imports it.
+The fast set serves the page from the source tree (test_server_api)."""
 
 import shutil
 import subprocess
 import sys
 import textwrap
 import zipfile
+
+import pytest
+
+pytestmark = pytest.mark.slow
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
 PAGE_FILES = (

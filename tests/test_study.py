@@ -6,6 +6,10 @@ statistics and figures over seeds.
 Every run is a real training run, kept tiny: 2-4 s of sim time (20 s for the killed driver's runs).
 The 4-run experiment ``tiny`` (two sigmas x two seeds, a friction change at 2 s) is run once locally
 and once on Ray (module fixtures) and the tests read those folders.
+
+Slow (make test-slow): the Ray engine (starting Ray is most of 8 s) and the driver killed with its
+process group mid-experiment (6 runs of 20 s). The fast set keeps resuming after an interrupted run
+(in this process) and a driver killed while drawing its plots (a real SIGKILL of its group).
 """
 
 import dataclasses
@@ -740,6 +744,7 @@ def killed(tmp_path_factory):
     }
 
 
+@pytest.mark.slow
 def test_killing_the_driver_loses_no_finished_run(killed):
     """Every run experiment.json or its folder calls finished at the kill is complete (summary.json,
     every metrics.csv row); running again finishes the rest and redoes none of those."""
@@ -759,6 +764,7 @@ def test_killing_the_driver_loses_no_finished_run(killed):
         assert (run_dir(folder, run_id) / "summary.json").stat().st_mtime_ns == mtime, run_id
 
 
+@pytest.mark.slow
 def test_after_a_kill_experiment_json_calls_running_only_runs_that_started(killed):
     """At the kill, a run experiment.json calls running has at least started (its folder exists), and
     with --jobs 1 there is at most one."""
@@ -862,6 +868,7 @@ def ray_run(tmp_path_factory, tiny):
     return folder
 
 
+@pytest.mark.slow
 def test_the_ray_engine_gives_the_local_engines_runs(tiny, local_run, ray_run):
     """Each run's folder comes back from its Ray task (as a zip) with the same files as the local
     engine's and a byte-identical metrics.csv; the report is the same."""
