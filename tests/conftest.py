@@ -17,6 +17,7 @@ Markers (pyproject.toml): ``slow`` and ``browser`` tests are left out of ``make 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 from collections.abc import Callable, Iterator
@@ -75,6 +76,26 @@ def copy_run(run_dir: Path, runs_dir: Path, run_id: str | None = None) -> Path:
     """Copy a run folder into ``runs_dir`` (as ``run_id``, or under its own id); the copy's path."""
     runs_dir.mkdir(parents=True, exist_ok=True)
     return Path(shutil.copytree(run_dir, runs_dir / (run_id or run_dir.name)))
+
+
+@contextlib.contextmanager
+def no_run_plots() -> Iterator[None]:
+    """Training runs finished in this process meanwhile draw no weights.png / trajectory.png (half a
+    second of matplotlib each, most of a short run's time), for tests that never look at them.
+    The plots are checked where they are the point: the shared finished run (test_experiment),
+    ``snakecpg train`` (test_cli), an experiment's run folders (test_study: local_run, resuming)."""
+    import learning.plots
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(learning.plots, "write_plots", lambda run_dir: [])
+        yield
+
+
+@pytest.fixture
+def without_run_plots() -> Iterator[None]:
+    """:func:`no_run_plots` for one test."""
+    with no_run_plots():
+        yield
 
 
 @dataclass

@@ -289,6 +289,7 @@ def _delayed_pay_w3(seed: int, bias_steps: float | None, n: int = 20000) -> floa
     return float(agent.weights[2])
 
 
+@pytest.mark.slow  # 3 x 20000 learner steps: make test-slow
 def test_a_slow_baseline_lets_a_delayed_pay_reach_w3():
     """w3's trace spans about 100 steps; a baseline that forgets within 20 is built from deltas that
     the noise still in the trace has moved, so it cancels most of a delayed pay. The field's

@@ -125,6 +125,7 @@ def test_bad_friction_is_rejected(system, bad):
         system.set_friction(bad)
 
 
+@pytest.mark.slow  # 25 s at a 0.5 ms step: make test-slow
 def test_timestep_matches_a_fine_reference():
     """The default 4 ms physics step (CPG at 2 ms) against a 0.5 ms reference (CPG at 0.5 ms).
 

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import no_run_plots
 
 from learning.study import parse_study, run_study
 
@@ -24,7 +25,8 @@ STUDY = {
 @pytest.fixture(scope="module")
 def client(app_client):
     c = app_client(autostart=False)
-    run_study(parse_study(STUDY), c.runs_dir / "experiments" / "api-two-cells", jobs=1)
+    with no_run_plots():  # the API reads metrics and summaries, not the PNGs
+        run_study(parse_study(STUDY), c.runs_dir / "experiments" / "api-two-cells", jobs=1)
     return c
 
 

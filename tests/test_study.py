@@ -667,7 +667,7 @@ def test_another_experiment_is_refused_in_the_folder(tiny, local_run, tmp_path):
     assert (folder / EXPERIMENT_FILE).read_bytes() == doc_before
 
 
-def test_an_edited_experiment_does_not_keep_the_old_files_runs(tiny, local_run, tmp_path):
+def test_an_edited_experiment_does_not_keep_the_old_files_runs(tiny, local_run, tmp_path, without_run_plots):
     """Running an edited experiment (same name, another base) into a folder is either refused or runs
     the edited configs: the folder never holds runs that are not its file's."""
     folder = tmp_path / "tiny"
@@ -695,7 +695,7 @@ def test_an_unknown_engine_is_refused_before_the_folder_changes(tiny, tmp_path):
     assert not doc_path.exists() or experiment_doc(folder)["counts"]["running"] == 0
 
 
-def test_an_experiment_parsed_from_a_dict_can_be_reported(tmp_path):
+def test_an_experiment_parsed_from_a_dict_can_be_reported(tmp_path, without_run_plots):
     """run_study accepts any Study, parse_study's too; its folder's report must work like a file's."""
     study = parse_study({"name": "from-dict", "base": {"duration_s": 2.0}, "grid": {"seed": [0]}})
     folder = tmp_path / "from-dict"
@@ -802,7 +802,7 @@ def test_a_run_killed_while_drawing_its_plots_is_complete_after_resuming(tmp_pat
 
 
 # ---------------------------------------------------------------------- failures
-def test_a_failing_run_is_marked_failed_and_the_others_go_on(tmp_path):
+def test_a_failing_run_is_marked_failed_and_the_others_go_on(tmp_path, without_run_plots):
     """A grid value the config accepts but the physics cannot take fails its run with a numerical
     fault; experiment.json and the report say failed with the reason, the other runs finish, and
     resuming keeps the failed run (it is not retried)."""

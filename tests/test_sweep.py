@@ -46,7 +46,7 @@ def test_a_frozen_policy_is_evaluated_without_learning():
     assert zero != frozen
 
 
-def test_sweep_grid_command(tmp_path, snakecpg):
+def test_sweep_grid_command(tmp_path, snakecpg, without_run_plots):
     """snakecpg sweep runs its experiment into an experiment folder (the runs, experiment.json) and
     prints its table; run again, it keeps the finished runs; a bad condition is refused first."""
     exp = tmp_path / "exp"
@@ -82,7 +82,7 @@ def test_sweep_grid_command(tmp_path, snakecpg):
     assert bad.returncode == 2 and "bogus" in bad.stderr
 
 
-def test_reproduce_command_runs_the_seeds_and_one_run_without_learning(tmp_path, snakecpg):
+def test_reproduce_command_runs_the_seeds_and_one_run_without_learning(tmp_path, snakecpg, without_run_plots):
     """snakecpg reproduce: every seed learns, the extra run of the first seed does not (its weights
     stay at their start), the table and the experiment report come from the same folder."""
     exp = tmp_path / "exp"
