@@ -167,34 +167,37 @@ def test_learning_steers_toward_the_target():
 
 
 def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path, monkeypatch):
-    """Logs go to disk, not to lists: once the statistics window (shortened here to 20 s) is full,
-    50 s more of training leave the traced Python heap (almost) unchanged. Keeping each step's
-    record (about 0.5 kB) would add some 250 kB. Both readings follow a flush: the rows collected
-    for the next write (up to 0.5 s of wall time's worth, over 100 on a slow or busy machine) are
-    not what is measured."""
+    """Logs go to disk, not to lists: once the statistics window (shortened here to 5 s) is full,
+    25 s more of training leave the traced Python heap (almost) unchanged. Keeping each step's
+    record (about 0.5 kB) would add some 125 kB, four times the bound; measured: 32 bytes. Both
+    readings follow a flush: the rows collected for the next write (up to 0.5 s of wall time's
+    worth, over 100 on a slow or busy machine) are not what is measured."""
     import tracemalloc
 
     import learning.phases as phases
 
-    monkeypatch.setattr(phases, "STATS_WINDOW_S", 20.0)
+    monkeypatch.setattr(phases, "STATS_WINDOW_S", 5.0)
     trainer = Trainer(short(100.0, friction_schedule=[[0, 1.0]]), runs_dir=tmp_path, plots=False)
     trainer.step()
     tracemalloc.start()
     try:
-        for _ in range(300):  # 30 s: the phase's 20 s window is full
+        for _ in range(100):  # 10 s: the phase's 5 s window is full
             trainer.step()
         trainer.flush()
         full, _ = tracemalloc.get_traced_memory()
-        for _ in range(500):
+        for _ in range(250):
             trainer.step()
         trainer.flush()
         later, _ = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
         trainer.close()
-    assert later - full < 32 * 1024, f"{later - full} bytes more after 50 s"
+    assert later - full < 32 * 1024, f"{later - full} bytes more after 25 s"
 
 
+# Slow: a process of its own, killed. The fast set SIGKILLs a served run (test_server_crash: whole
+# rows, at most ~1 s lost) and a training run (test_server_timeline: whole pose records).
+@pytest.mark.slow
 def test_metrics_file_ends_on_a_line_boundary_when_killed(tmp_path):
     """SIGKILL mid-run: metrics.csv parses completely (no torn last row), and before the kill it grew
     in steps at most about a second apart (rows are flushed at least every 0.5 s of wall time), so a

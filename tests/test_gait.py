@@ -94,7 +94,7 @@ def test_the_criteria_say_which_property_failed():
 def test_gait_command_json_has_the_documented_fields(snakecpg):
     out = snakecpg(
         *["gait", "--json", "--frictions", "0.3", "--differences", "0.2", "--common", "0.4"],
-        *["--seconds", "2", "--settle-s", "1", "--jobs", "1", "--wander", "--wander-seconds", "20"],
+        *["--seconds", "2", "--settle-s", "1", "--jobs", "1", "--wander", "--wander-seconds", "10"],
     )
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout.strip().splitlines()[-1])
@@ -137,7 +137,10 @@ def test_heading_wander_grows_with_the_exploration_noise():
     assert quiet["wander_deg_s"] <= 1.0
     assert loud["wander_deg_s"] > 2.0 * max(quiet["wander_deg_s"], 0.5)
     assert loud["largest_turn_deg_s"] >= loud["wander_deg_s"]
-    assert wander(0.1) == loud
+    # The same seed, the same wander (checked on a shorter crawl: one 10 s window after 1 s, not 35 s).
+    noisy = replace(cfg, learner=replace(cfg.learner, sigma=0.1))
+    twice = [heading_wander(noisy, 0.4, seed=0, seconds=10.0, settle_s=1.0) for _ in range(2)]
+    assert twice[0] == twice[1]
 
 
 def test_a_higher_drive_costs_torque_at_once_and_pays_in_speed_later():

@@ -80,6 +80,7 @@ def test_serve_reports_a_taken_port(tmp_path, snakecpg):
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow  # a served process of its own (fast set: test_server_api's token tests, in-process)
 def test_token_never_reaches_logs_pages_or_run_files(tmp_path, serve):
     import os
 
@@ -108,6 +109,7 @@ def test_token_never_reaches_logs_pages_or_run_files(tmp_path, serve):
             assert token.encode() not in path.read_bytes(), path
 
 
+@pytest.mark.slow  # a served process of its own (the fast set: viser's loopback in test_server_scene)
 def test_default_bind_is_loopback_for_api_and_viser(serve):
     proc, base = serve(None, "--no-autostart")
     try:
