@@ -153,14 +153,10 @@ def app_client(tmp_path_factory) -> Iterator[Callable[..., TestClient]]:
     stack = []
 
     def make(**settings: Any) -> TestClient:
-        defaults = {"viser_port": 0, "speed": 1.0, "plots": False}
-        cfg = Settings(
-            **{
-                **defaults,
-                **settings,
-                "runs_dir": settings.get("runs_dir") or tmp_path_factory.mktemp("runs"),
-            }
-        )
+        settings = {"viser_port": 0, "speed": 1.0, "plots": False, **settings}
+        if settings.get("runs_dir") is None:
+            settings["runs_dir"] = tmp_path_factory.mktemp("runs")
+        cfg = Settings(**settings)
         client = TestClient(create_app(cfg), base_url=BASE)
         client.__enter__()
         client.runs_dir = Path(cfg.runs_dir)
