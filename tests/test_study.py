@@ -6,6 +6,10 @@ statistics and figures over seeds.
 Every run is a real training run, kept tiny: 2-4 s of sim time (20 s for the killed driver's runs).
 The 4-run experiment ``tiny`` (two sigmas x two seeds, a friction change at 2 s) is run once locally
 and once on Ray (module fixtures) and the tests read those folders.
+
+Slow (make test-slow): the Ray engine (starting Ray is most of 8 s) and the driver killed with its
+process group mid-experiment (6 runs of 20 s). The fast set keeps resuming after an interrupted run
+(in this process) and a driver killed while drawing its plots (a real SIGKILL of its group).
 """
 
 import dataclasses
@@ -343,7 +347,7 @@ def test_files_invalid_toml_or_missing_are_rejected(tmp_path):
 
 
 # ---------------------------------------------------------------------- the shipped experiments
-def test_every_shipped_experiment_loads_and_is_listed():
+def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
     """The five shipped experiments load, have the run counts their descriptions give, are found by
     name, and ``snakecpg experiment list`` prints each with its count."""
     expected = {
@@ -361,13 +365,7 @@ def test_every_shipped_experiment_loads_and_is_listed():
         assert len(study.runs()) == n == expected[name]
         assert study.success is not None
         assert find_study(name).runs() == study.runs()
-    out = subprocess.run(
-        [sys.executable, "-m", "server.cli", "experiment", "list"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    out = snakecpg("experiment", "list")
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     for name, n in expected.items():
@@ -669,7 +667,7 @@ def test_another_experiment_is_refused_in_the_folder(tiny, local_run, tmp_path):
     assert (folder / EXPERIMENT_FILE).read_bytes() == doc_before
 
 
-def test_an_edited_experiment_does_not_keep_the_old_files_runs(tiny, local_run, tmp_path):
+def test_an_edited_experiment_does_not_keep_the_old_files_runs(tiny, local_run, tmp_path, without_run_plots):
     """Running an edited experiment (same name, another base) into a folder is either refused or runs
     the edited configs: the folder never holds runs that are not its file's."""
     folder = tmp_path / "tiny"
@@ -697,7 +695,7 @@ def test_an_unknown_engine_is_refused_before_the_folder_changes(tiny, tmp_path):
     assert not doc_path.exists() or experiment_doc(folder)["counts"]["running"] == 0
 
 
-def test_an_experiment_parsed_from_a_dict_can_be_reported(tmp_path):
+def test_an_experiment_parsed_from_a_dict_can_be_reported(tmp_path, without_run_plots):
     """run_study accepts any Study, parse_study's too; its folder's report must work like a file's."""
     study = parse_study({"name": "from-dict", "base": {"duration_s": 2.0}, "grid": {"seed": [0]}})
     folder = tmp_path / "from-dict"
@@ -746,6 +744,7 @@ def killed(tmp_path_factory):
     }
 
 
+@pytest.mark.slow
 def test_killing_the_driver_loses_no_finished_run(killed):
     """Every run experiment.json or its folder calls finished at the kill is complete (summary.json,
     every metrics.csv row); running again finishes the rest and redoes none of those."""
@@ -765,6 +764,7 @@ def test_killing_the_driver_loses_no_finished_run(killed):
         assert (run_dir(folder, run_id) / "summary.json").stat().st_mtime_ns == mtime, run_id
 
 
+@pytest.mark.slow
 def test_after_a_kill_experiment_json_calls_running_only_runs_that_started(killed):
     """At the kill, a run experiment.json calls running has at least started (its folder exists), and
     with --jobs 1 there is at most one."""
@@ -802,7 +802,7 @@ def test_a_run_killed_while_drawing_its_plots_is_complete_after_resuming(tmp_pat
 
 
 # ---------------------------------------------------------------------- failures
-def test_a_failing_run_is_marked_failed_and_the_others_go_on(tmp_path):
+def test_a_failing_run_is_marked_failed_and_the_others_go_on(tmp_path, without_run_plots):
     """A grid value the config accepts but the physics cannot take fails its run with a numerical
     fault; experiment.json and the report say failed with the reason, the other runs finish, and
     resuming keeps the failed run (it is not retried)."""
@@ -868,6 +868,7 @@ def ray_run(tmp_path_factory, tiny):
     return folder
 
 
+@pytest.mark.slow
 def test_the_ray_engine_gives_the_local_engines_runs(tiny, local_run, ray_run):
     """Each run's folder comes back from its Ray task (as a zip) with the same files as the local
     engine's and a byte-identical metrics.csv; the report is the same."""
