@@ -44,7 +44,7 @@ lint: $(TEST_STAMP)
 	$(BIN)/ruff check sim learning server tests
 	$(BIN)/ruff format --check sim learning server tests
 
-test: $(TEST_STAMP) $(CHROMIUM) lint
+test: $(TEST_STAMP) lint
 	$(BIN)/python -m pytest -m "$(FAST)"
 
 test-slow: $(TEST_STAMP) $(CHROMIUM)

@@ -30,8 +30,8 @@ from fastapi.testclient import TestClient
 from hypothesis import settings
 
 from server.app import Settings, create_app
-from server.bench import CHROMIUM, CHROMIUM_ARGS
-from server.served import start_server, stop_server, wait_until
+from server.tools.browser import CHROMIUM, CHROMIUM_ARGS
+from server.tools.served import start_server, stop_server, wait_until
 
 BASE = "http://127.0.0.1"
 
@@ -56,18 +56,18 @@ FINISHED_RUN = {
 class FinishedRun:
     run_dir: Path
     run_id: str  # the Trainer's
-    summary: dict  # as run_experiment returned it
+    summary: dict  # as train returned it
 
 
 @pytest.fixture(scope="session")
 def finished_run(tmp_path_factory) -> FinishedRun:
     """One real training run of :data:`FINISHED_RUN`, finished, its plots drawn (about a second of
     training, once per session). Read it; never change it: :func:`copy_run` it first."""
-    from learning.config import ExperimentConfig, from_dict
-    from learning.experiment import run_experiment
+    from learning.config import RunConfig, from_dict
+    from learning.training import train
 
-    cfg = from_dict(ExperimentConfig, FINISHED_RUN)
-    trainer, summary = run_experiment(cfg, runs_dir=tmp_path_factory.mktemp("finished"), plots=True)
+    cfg = from_dict(RunConfig, FINISHED_RUN)
+    trainer, summary = train(cfg, runs_dir=tmp_path_factory.mktemp("finished"), plots=True)
     assert summary["state"] == "finished"
     return FinishedRun(trainer.run_dir, trainer.run_id, summary)
 
@@ -83,7 +83,7 @@ def no_run_plots() -> Iterator[None]:
     """Training runs finished in this process meanwhile draw no weights.png / trajectory.png (half a
     second of matplotlib each, most of a short run's time), for tests that never look at them.
     The plots are checked where they are the point: the shared finished run (test_experiment),
-    ``snakecpg train`` (test_cli), an experiment's run folders (test_study: local_run, resuming)."""
+    ``snakecpg train`` (test_cli), an experiment's run folders (test_experiments: local_run, resuming)."""
     import learning.plots
 
     with pytest.MonkeyPatch.context() as mp:

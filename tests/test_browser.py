@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from server.served import post, start_server, status, stop_server, wait_status
+from server.tools.served import post, start_server, status, stop_server, wait_status
 
 pytestmark = pytest.mark.browser  # make test-slow (CI's second step)
 
@@ -189,7 +189,7 @@ def test_a_finished_run_opens_in_the_timeline_and_scrubs_in_this_browser_only(br
     that run with a cursor at that time; a second browser stays on the live run."""
     import csv
 
-    from server.served import get_json, wait_until
+    from server.tools.served import get_json, wait_until
 
     runs_dir = tmp_path / "timeline-runs"
     proc, base = serve(runs_dir, "--duration-s", "30", "--friction-schedule", "0:1.0,15:0.1")

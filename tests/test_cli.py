@@ -109,8 +109,8 @@ def test_bench_json_has_the_documented_keys(snakecpg):
 
 def test_reproduce_prints_the_check_and_one_control_per_w3_on_the_runs_alone(monkeypatch, tmp_path, capsys):
     # A unit test of cmd_reproduce's bookkeeping: the runs and the frozen-policy evaluation are faked
-    # (each is tested for real in tests/test_sweep.py); each table must see the runs, not the tables
-    # appended before it.
+    # (each is tested for real in tests/test_experiment_commands.py); each table must see the runs,
+    # not the tables appended before it.
     import learning.experiments.reproduction as reproduction
     import server.cli
     import server.cli.commands

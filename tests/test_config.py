@@ -5,12 +5,12 @@ from pathlib import Path
 import pytest
 
 from learning.agent import LearnerConfig
-from learning.config import ConfigError, ExperimentConfig, from_dict, load_toml, parse_schedule
+from learning.config import ConfigError, RunConfig, from_dict, load_toml, parse_schedule
 from sim.coupled import MuscleConfig
 
 
 def test_defaults_are_the_papers_experiment():
-    cfg = ExperimentConfig()
+    cfg = RunConfig()
     assert cfg.duration_s == 3000.0
     assert cfg.friction_schedule == ((0.0, 1.0), (1000.0, 0.1))
     assert cfg.target_heading_deg == 0.0 and cfg.initial_heading == 0.0
@@ -18,9 +18,7 @@ def test_defaults_are_the_papers_experiment():
 
 
 def test_partial_nested_dict_overrides_only_what_it_names():
-    cfg = from_dict(
-        ExperimentConfig, {"seed": 3, "learner": {"sigma": 0.08}, "system": {"muscle": {"k_m": 0.4}}}
-    )
+    cfg = from_dict(RunConfig, {"seed": 3, "learner": {"sigma": 0.08}, "system": {"muscle": {"k_m": 0.4}}})
     assert cfg.seed == 3 and cfg.learner.sigma == 0.08 and cfg.system.muscle.k_m == 0.4
     assert cfg.learner.gamma == LearnerConfig().gamma and cfg.system.muscle.k_s == MuscleConfig().k_s
 
@@ -55,7 +53,7 @@ def test_partial_nested_dict_overrides_only_what_it_names():
 )
 def test_bad_values_name_the_field(data, field):
     with pytest.raises(ConfigError) as err:
-        from_dict(ExperimentConfig, data)
+        from_dict(RunConfig, data)
     assert field in str(err.value)
 
 
@@ -72,7 +70,7 @@ def test_schedule_string():
 def test_toml_file(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text("seed = 4\nfriction_schedule = [[0, 0.5]]\n[learner]\nsigma = 0.07\n")
-    cfg = from_dict(ExperimentConfig, load_toml(path))
+    cfg = from_dict(RunConfig, load_toml(path))
     assert cfg.seed == 4 and cfg.friction_schedule == ((0.0, 0.5),) and cfg.learner.sigma == 0.07
     bad = tmp_path / "bad.toml"
     bad.write_text("seed = = 4\n")
@@ -83,7 +81,7 @@ def test_toml_file(tmp_path):
 def test_the_first_models_config_file_loads():
     """configs/first-model.toml (README) restores the first model's gains and learner settings."""
     path = Path(__file__).resolve().parents[1] / "configs" / "first-model.toml"
-    cfg = from_dict(ExperimentConfig, load_toml(path))
+    cfg = from_dict(RunConfig, load_toml(path))
     muscle = cfg.system.muscle
     assert (muscle.k_m, muscle.k_s, muscle.tonic_stiffness, muscle.k_d) == (0.5, 0.3, 0.1, 0.05)
     assert cfg.system.model.joint_damping == 0.0 and (cfg.learner.sigma, cfg.learner.lam) == (0.05, 0.9)

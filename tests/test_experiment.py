@@ -9,19 +9,17 @@ import numpy as np
 import pytest
 from conftest import FINISHED_CHANGE_S, FINISHED_RUN_S
 
-from learning.config import ExperimentConfig, from_dict
-from learning.experiment import METRIC_COLUMNS, Trainer, run_experiment
-from learning.run_folder import read_metrics
+from learning.config import RunConfig, from_dict
+from learning.run_folder import METRIC_COLUMNS, read_metrics
+from learning.training import Trainer, train
 
 
-def short(duration_s: float = 12.0, **kw) -> ExperimentConfig:
-    return from_dict(
-        ExperimentConfig, {"duration_s": duration_s, "friction_schedule": [[0, 1.0], [6.0, 0.1]], **kw}
-    )
+def short(duration_s: float = 12.0, **kw) -> RunConfig:
+    return from_dict(RunConfig, {"duration_s": duration_s, "friction_schedule": [[0, 1.0], [6.0, 0.1]], **kw})
 
 
 # The first three tests read the suite's shared finished run (conftest.FINISHED_RUN: 20 s, friction
-# 1.0 then 0.1 from 10 s, seed 0, run by run_experiment with its plots).
+# 1.0 then 0.1 from 10 s, seed 0, run by train with its plots).
 
 
 def test_run_folder_has_every_file(finished_run):
@@ -83,9 +81,9 @@ def test_events_and_summary(finished_run):
 
 def test_same_seed_same_metrics(tmp_path):
     cfg = short(8.0, seed=5)
-    a, _ = run_experiment(cfg, runs_dir=tmp_path / "a", plots=False)
-    b, _ = run_experiment(cfg, runs_dir=tmp_path / "b", plots=False)
-    c, _ = run_experiment(replace(cfg, seed=6), runs_dir=tmp_path / "c", plots=False)
+    a, _ = train(cfg, runs_dir=tmp_path / "a", plots=False)
+    b, _ = train(cfg, runs_dir=tmp_path / "b", plots=False)
+    c, _ = train(replace(cfg, seed=6), runs_dir=tmp_path / "c", plots=False)
     text_a = (a.run_dir / "metrics.csv").read_text()
     assert text_a == (b.run_dir / "metrics.csv").read_text()
     assert text_a != (c.run_dir / "metrics.csv").read_text()
@@ -109,10 +107,10 @@ def test_user_friction_request_applies_at_next_step(tmp_path):
 
 def test_target_schedule_changes_the_error(tmp_path):
     cfg = from_dict(
-        ExperimentConfig,
+        RunConfig,
         {"duration_s": 2.0, "friction_schedule": [[0, 1.0]], "target_schedule": [[1.0, 30.0]]},
     )
-    trainer, summary = run_experiment(cfg, runs_dir=tmp_path, plots=False)
+    trainer, summary = train(cfg, runs_dir=tmp_path, plots=False)
     m = read_metrics(trainer.run_dir)
     after = m["t_s"] > 1.05
     assert np.allclose(m["target_deg"][after], 30.0)
@@ -124,7 +122,7 @@ def test_target_schedule_changes_the_error(tmp_path):
 def test_s5_is_the_centroid_velocity_along_the_target():
     """The critic's speed feature is the links' centroid displacement over the interval, divided
     by the interval, resolved along the target; a target change re-resolves it, not zeroes it."""
-    cfg = from_dict(ExperimentConfig, {"duration_s": 6.0, "target_schedule": [[3.0, 90.0]]})
+    cfg = from_dict(RunConfig, {"duration_s": 6.0, "target_schedule": [[3.0, 90.0]]})
     trainer = Trainer(cfg)
     records = [trainer.step() for _ in range(60)]
     dt = cfg.system.control_interval_s
@@ -149,7 +147,7 @@ def test_learning_steers_toward_the_target():
     Seed 0 (deterministic); the robustness over seeds is the `snakecpg sweep` command's job.
     """
     base = from_dict(
-        ExperimentConfig,
+        RunConfig,
         {"duration_s": 200.0, "friction_schedule": [[0, 0.1]], "initial_heading_deg": 45.0, "seed": 0},
     )
     errors = {}

@@ -561,26 +561,6 @@ def test_the_old_import_paths_give_the_new_objects(module):
         assert getattr(module, old) is new, old
 
 
-def test_a_name_patched_on_the_sweep_shim_is_seen_where_it_now_lives(monkeypatch):
-    """A user's (or a test's) monkeypatch of learning.sweep.evaluate_policy reaches the adaptation
-    check, which now lives in learning.experiments.reproduction; undoing it restores both."""
-    original = reproduction.evaluate_policy
-    monkeypatch.setattr(
-        learning.sweep, "evaluate_policy", lambda *a: {"mean_reward": 1.0, "heading_error_deg": 0.0}
-    )
-    assert reproduction.evaluate_policy is learning.sweep.evaluate_policy is not original
-    phases = [
-        {"friction": 1.0, "final_weights": [0.0, 0.0, 0.0]},
-        {"friction": 0.1, "final_weights": [0, 0, 1]},
-    ]
-    rows = reproduction.adaptation(
-        None, [{"seed": 0, "learning": True, "summary": {"phases": phases}}], jobs=1
-    )
-    assert rows[0]["after"]["mean_reward"] == 1.0
-    monkeypatch.undo()
-    assert reproduction.evaluate_policy is original is learning.sweep.evaluate_policy
-
-
 def test_the_local_engine_name_runs_on_the_package_pool():
     run = learning.study.local_engine(1)
     assert list(run(_square, [2, 3])) == [4, 9]

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import pytest
 
-from learning.config import ExperimentConfig
+from learning.config import RunConfig
 from learning.gait import (
     GaitRun,
     best_common_drive,
@@ -32,7 +32,7 @@ def rows():
         runs.append(GaitRun(mu, 0.5, 0.5))
         if mu in FRICTIONS:
             runs += [GaitRun(mu, 0.5 + d / 2, 0.5 - d / 2) for d in (-0.3, -0.1, 0.1, 0.3)]
-    return gait_scan(ExperimentConfig(), runs, seconds=30.0, settle_s=5.0, jobs=2)
+    return gait_scan(RunConfig(), runs, seconds=30.0, settle_s=5.0, jobs=2)
 
 
 @pytest.mark.slow
@@ -41,9 +41,7 @@ def test_the_gait_is_a_snakes_at_this_friction(rows, mu):
     """Forward (> 0.1 m/s) and straight (|turn| <= 1 deg/s) with symmetric drive; the wave reaches the
     tail (every joint >= 0.1 rad at friction <= 1); no joint near its limit; more left drive turns left,
     more so for a larger difference (the same to the right). The whole scan is `snakecpg gait`."""
-    checks = gait_checks(
-        [r for r in rows if r["friction"] == mu], ExperimentConfig().system.model.joint_range_rad
-    )
+    checks = gait_checks([r for r in rows if r["friction"] == mu], RunConfig().system.model.joint_range_rad)
     assert all(checks[mu].values()), (mu, checks[mu])
     straight = next(r for r in rows if r["friction"] == mu and r["u_ln"] == r["u_rn"])
     assert straight["sum_tau2"] > 0 and straight["lateral_slip"] > 0
@@ -113,9 +111,7 @@ def test_gait_command_json_has_the_documented_fields(snakecpg):
         }
         assert r["friction"] == 0.3 and len(r["joint_amplitude_rad"]) == 9
     assert [(w["friction"], w["seed"]) for w in doc["wander"]] == [(0.3, 0), (0.3, 1)]
-    assert all(
-        w["wander_deg_s"] >= 0 and w["sigma"] == ExperimentConfig().learner.sigma for w in doc["wander"]
-    )
+    assert all(w["wander_deg_s"] >= 0 and w["sigma"] == RunConfig().learner.sigma for w in doc["wander"])
 
 
 @pytest.mark.parametrize("frictions", ["0.3,11", "0,0.5", "nan"])
@@ -127,7 +123,7 @@ def test_gait_command_refuses_frictions_out_of_range(snakecpg, frictions):
 def test_heading_wander_grows_with_the_exploration_noise():
     """`snakecpg gait --wander`: without noise the symmetric crawl keeps its heading (the straight
     criterion); the learner's noise, here exaggerated, makes it wander; one seeded generator."""
-    cfg = ExperimentConfig()
+    cfg = RunConfig()
 
     def wander(sigma):
         noisy = replace(cfg, learner=replace(cfg.learner, sigma=sigma))
@@ -148,7 +144,7 @@ def test_a_higher_drive_costs_torque_at_once_and_pays_in_speed_later():
     first 0.2 s and the forward speed from about a second on (the body has to accelerate), so the
     reward's change turns positive later than the torque's; at friction 1 the step pays, steady and
     discounted (gait scan: best common drive at the band's top)."""
-    r = drive_step_response(ExperimentConfig(), 1.0, 0.1)
+    r = drive_step_response(RunConfig(), 1.0, 0.1)
     first, late = r["windows"][0], r["windows"][4]
     assert (first["from_s"], late["from_s"], late["to_s"]) == (0.0, 2.0, 4.0)
     assert first["d_sum_tau2"] > 0.1
@@ -156,7 +152,7 @@ def test_a_higher_drive_costs_torque_at_once_and_pays_in_speed_later():
     assert late["d_reward"] > first["d_reward"]
     assert r["steady_gain"] > 0 and r["discounted_gain"] > 0
     assert r["pays_after_s"] is not None and r["pays_after_s"] < 5.0
-    down = drive_step_response(ExperimentConfig(), 1.0, -0.1)
+    down = drive_step_response(RunConfig(), 1.0, -0.1)
     assert down["steady_gain"] < 0
 
 

@@ -13,8 +13,7 @@ import struct
 import numpy as np
 import pytest
 
-from learning.config import ConfigError, ExperimentConfig, from_dict
-from learning.experiment import Trainer, run_experiment
+from learning.config import ConfigError, RunConfig, from_dict
 from learning.pose_log import (
     MN_FILE,
     MN_MAGIC,
@@ -26,6 +25,7 @@ from learning.pose_log import (
     whole_records,
 )
 from learning.run_folder import read_metrics
+from learning.training import Trainer, train
 from sim.model import PoseModel
 
 DURATION_S = 6.0  # 60 steps of 0.1 s; 60 is a multiple of pose_mn_every (2), so the last step logs MN
@@ -34,9 +34,9 @@ MN_STEP = 1.0 / 255.0
 """One quantisation step of motoneurons.bin (uint8 of [0, 1])."""
 
 
-def config(**kw) -> ExperimentConfig:
+def config(**kw) -> RunConfig:
     return from_dict(
-        ExperimentConfig, {"duration_s": DURATION_S, "friction_schedule": "0:1.0,3:0.1", "seed": 5, **kw}
+        RunConfig, {"duration_s": DURATION_S, "friction_schedule": "0:1.0,3:0.1", "seed": 5, **kw}
     )
 
 
@@ -129,8 +129,8 @@ def test_motoneurons_bin_every_pose_mn_every_steps(stepped):
 def test_metrics_csv_is_byte_identical_with_the_pose_log_on_and_off(tmp_path):
     """Logging the poses (and reading the MN outputs every 2nd step) changes nothing in the run."""
     on, off = tmp_path / "on", tmp_path / "off"
-    t_on, _ = run_experiment(config(duration_s=5.0, pose_log=True), runs_dir=on, plots=False)
-    t_off, _ = run_experiment(config(duration_s=5.0, pose_log=False), runs_dir=off, plots=False)
+    t_on, _ = train(config(duration_s=5.0, pose_log=True), runs_dir=on, plots=False)
+    t_off, _ = train(config(duration_s=5.0, pose_log=False), runs_dir=off, plots=False)
     assert (t_on.run_dir / POSE_FILE).is_file()
     metrics_on = (t_on.run_dir / "metrics.csv").read_bytes()
     assert metrics_on == (t_off.run_dir / "metrics.csv").read_bytes()
@@ -289,7 +289,7 @@ def test_small_log_motoneurons_and_an_empty_log(small_log, tmp_path):
 def test_bad_pose_log_fields_are_refused_by_name(bad):
     """pose_mn_every below 1 and a non-bool pose_log: ConfigError naming the field (and only it)."""
     with pytest.raises(ConfigError) as info:
-        from_dict(ExperimentConfig, bad)
+        from_dict(RunConfig, bad)
     (name,) = bad
     assert [path for path, _ in info.value.errors] == [name]
     assert str(info.value).startswith(name + ":")
@@ -297,7 +297,7 @@ def test_bad_pose_log_fields_are_refused_by_name(bad):
 
 def test_pose_log_off_writes_no_pose_files(tmp_path):
     """pose_log false: the run writes its other files but no pose.bin or motoneurons.bin."""
-    trainer, summary = run_experiment(config(duration_s=0.5, pose_log=False), runs_dir=tmp_path, plots=False)
+    trainer, summary = train(config(duration_s=0.5, pose_log=False), runs_dir=tmp_path, plots=False)
     assert summary["state"] == "finished"
     names = {p.name for p in trainer.run_dir.iterdir()}
     assert "metrics.csv" in names and POSE_FILE not in names and MN_FILE not in names
@@ -306,7 +306,7 @@ def test_pose_log_off_writes_no_pose_files(tmp_path):
 
 def test_pose_mn_every_sets_the_motoneuron_rate(tmp_path):
     """pose_mn_every 3: an MN record every 3rd step (0.3 s), and the header says so."""
-    trainer, _ = run_experiment(config(duration_s=1.2, pose_mn_every=3), runs_dir=tmp_path, plots=False)
+    trainer, _ = train(config(duration_s=1.2, pose_mn_every=3), runs_dir=tmp_path, plots=False)
     doc, body = parse(trainer.run_dir / MN_FILE, MN_MAGIC)
     rec = np.frombuffer(body, dtype=np.dtype([("t_s", "<f8"), ("mn", "u1", (doc["record_bytes"] - 8,))]))
     np.testing.assert_allclose(rec["t_s"], [0.3, 0.6, 0.9, 1.2], rtol=0, atol=1e-9)

@@ -9,15 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from learning.config import ExperimentConfig, from_dict
-from learning.experiment import Trainer
+from learning.config import RunConfig, from_dict
 from learning.replay import load_run, replay
+from learning.training import Trainer
 
 
 def run_with_user_changes(runs_dir: Path) -> Path:
-    cfg = from_dict(
-        ExperimentConfig, {"duration_s": 8.0, "seed": 3, "friction_schedule": [[0, 1.0], [4.0, 0.1]]}
-    )
+    cfg = from_dict(RunConfig, {"duration_s": 8.0, "seed": 3, "friction_schedule": [[0, 1.0], [4.0, 0.1]]})
     trainer = Trainer(cfg, runs_dir=runs_dir, plots=False)
     for i in range(80):
         if i == 15:

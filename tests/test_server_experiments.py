@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from conftest import no_run_plots
 
-from learning.study import parse_study, run_study
+from learning.experiments import parse_experiment, run_experiment
 
 STUDY = {
     "name": "api-two-cells",
@@ -26,7 +26,7 @@ STUDY = {
 def client(app_client):
     c = app_client(autostart=False)
     with no_run_plots():  # the API reads metrics and summaries, not the PNGs
-        run_study(parse_study(STUDY), c.runs_dir / "experiments" / "api-two-cells", jobs=1)
+        run_experiment(parse_experiment(STUDY), c.runs_dir / "experiments" / "api-two-cells", jobs=1)
     return c
 
 
@@ -64,10 +64,10 @@ def test_compare_puts_runs_on_one_grid_with_the_mean_of_each_cell(client):
         hi = np.array(g["columns"]["s1_deg"]["hi"], dtype=float)
         assert np.all(lo <= mean + 1e-9) and np.all(mean <= hi + 1e-9)
     # A single run of the runs folder compares too (no group of its own).
-    single = parse_study({"name": "x", "base": {"duration_s": 2.0}})
-    from learning.experiment import run_experiment
+    single = parse_experiment({"name": "x", "base": {"duration_s": 2.0}})
+    from learning.training import train
 
-    trainer, _ = run_experiment(single.config(single.runs()[0]), runs_dir=client.runs_dir, plots=False)
+    trainer, _ = train(single.config(single.runs()[0]), runs_dir=client.runs_dir, plots=False)
     r = client.get("/api/compare", params={"runs": f"{runs[0]},{trainer.run_id}", "columns": "w2"})
     assert r.status_code == 200 and len(r.json()["groups"]) == 0
     d = r.json()

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from learning.experiment import BodyPose
-from server.frames import PoseTrack, link_centres, nlerp
+from learning.training import BodyPose
+from server.live.frames import PoseTrack, link_centres, nlerp
 from sim.model import SnakeModelConfig
 
 

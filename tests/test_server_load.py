@@ -5,8 +5,8 @@ bounded memory. (How much training slows under this load is a measurement, not a
 
 import pytest
 
-from server.bench import load
-from server.served import post, wait_status
+from server.tools.bench import load
+from server.tools.served import post, wait_status
 
 LOAD_S = 60.0
 VIEWERS = 10

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from server.meshes import bar_mesh, capsule_mesh, friction_rgb, mn_bar_layout, mn_bar_state, wheel_mesh
+from server.viewer.meshes import bar_mesh, capsule_mesh, friction_rgb, mn_bar_layout, mn_bar_state, wheel_mesh
 from sim.model import SnakeModelConfig
 
 

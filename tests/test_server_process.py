@@ -3,16 +3,16 @@ in this process, what it refuses before anything starts (a public host without a
 port)."""
 
 import csv
+import http.client
 import json
 import signal
 import socket
-import urllib.error
-import urllib.request
 
+import httpx
 import pytest
 
-from learning.experiment import METRIC_COLUMNS
-from server.served import free_port, get, listening_addresses, post, status, stop_server, wait_status
+from learning.run_folder import METRIC_COLUMNS
+from server.tools.served import free_port, get, listening_addresses, post, status, stop_server, wait_status
 
 
 def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path, serve):
@@ -52,9 +52,11 @@ def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path,
         _, body = get(base, f"/api/runs/{run_id}/metrics.csv")
         assert body == (run_dir / "metrics.csv").read_bytes()
         assert json.loads(get(base, f"/api/runs/{run_id}/summary.json")[1]) == summary
-        with pytest.raises(urllib.error.HTTPError) as info:
-            get(base, "/api/runs/../../pyproject.toml")  # sent as is: urllib does not resolve dots
-        assert info.value.code == 404
+        # Sent as is (http.client does not resolve dot segments, as httpx and browsers do).
+        conn = http.client.HTTPConnection(*base.removeprefix("http://").split(":"), timeout=10)
+        conn.request("GET", "/api/runs/../../pyproject.toml")
+        assert conn.getresponse().status == 404
+        conn.close()
     finally:
         code, out = stop_server(proc, signal.SIGTERM)
     assert code == 0, out
@@ -89,15 +91,13 @@ def test_token_never_reaches_logs_pages_or_run_files(tmp_path, serve):
     proc, base = serve(runs, "--token", token)
     try:
         wait_status(base, lambda s: s["state"] == "running")
-        req = urllib.request.Request(
-            base + "/api/friction", data=b'{"value": 0.3}', headers={"Content-Type": "application/json"}
+        with pytest.raises(httpx.HTTPStatusError) as err:
+            post(base, "/api/friction", {"value": 0.3})
+        assert err.value.response.status_code == 401
+        r = httpx.post(
+            base + "/api/friction", json={"value": 0.3}, headers={"Authorization": f"Bearer {token}"}
         )
-        with pytest.raises(urllib.error.HTTPError) as err:
-            urllib.request.urlopen(req, timeout=10)
-        assert err.value.code == 401
-        req.add_header("Authorization", f"Bearer {token}")
-        with urllib.request.urlopen(req, timeout=10) as r:
-            assert json.load(r)["applied"]
+        assert r.status_code == 200 and r.json()["applied"]
         pages = b"".join(get(base, p)[1] for p in ("/", "/app.js", "/api/info", "/api/status", "/docs"))
         assert token.encode() not in pages
     finally:

@@ -7,8 +7,8 @@ import zipfile
 
 import pytest
 
-from server import runs
-from server.status import Status
+from server.live.status import Status
+from server.store import runs
 
 
 def make_run(

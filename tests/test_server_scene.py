@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import viser
 
-from learning.config import ExperimentConfig
-from learning.experiment import Trainer
-from server.frames import link_centres, make_frame
-from server.history import TrailBuffer
-from server.served import listening_addresses
-from server.viewer import ViserViewer
-from server.viewer_probe import ReceiveOnlyViewer, is_link_pose
+from learning.config import RunConfig
+from learning.training import Trainer
+from server.live.frames import link_centres, make_frame
+from server.live.history import TrailBuffer
+from server.tools.served import listening_addresses
+from server.tools.viewer_probe import ReceiveOnlyViewer, is_link_pose
+from server.viewer.viewer import ViserViewer
 
 
 @pytest.fixture
@@ -29,7 +29,7 @@ def test_viser_listens_on_loopback_only_at_an_ephemeral_port(server):
 
 
 def test_publishing_real_poses_and_trail(server):
-    cfg = ExperimentConfig()
+    cfg = RunConfig()
     viewer = ViserViewer(server, cfg)
     scene = viewer.scene
     trainer = Trainer(cfg, runs_dir=None, plots=False)
@@ -64,7 +64,7 @@ def test_publishing_real_poses_and_trail(server):
 
 def test_a_late_viewer_gets_the_current_pose(server):
     """What a browser joining late is sent: the scene as it is now, the latest link poses included."""
-    cfg = ExperimentConfig()
+    cfg = RunConfig()
     viewer = ViserViewer(server, cfg)
     trainer = Trainer(cfg, runs_dir=None, plots=False)
     for _ in range(5):

@@ -24,11 +24,11 @@ import numpy as np
 import pytest
 from conftest import FINISHED_CHANGE_S, FINISHED_RUN_S, copy_run, wait_for_status
 
-from learning.config import ExperimentConfig, from_dict
+from learning.config import RunConfig, from_dict
 from learning.pose_log import POSE_FILE, POSE_MAGIC, PoseLog, read_layout
 from learning.run_folder import read_metrics
-from server.frames import link_centres
-from server.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
+from server.live.frames import link_centres
+from server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN_S = FINISHED_RUN_S
@@ -37,7 +37,7 @@ DT_S = 0.1
 N_LINKS = 10
 KEY = "0123456789abcdef0123456789abcdef"
 OTHER_KEY = "fedcba9876543210"
-MODEL = from_dict(ExperimentConfig, {}).system.model
+MODEL = from_dict(RunConfig, {}).system.model
 
 
 @pytest.fixture(scope="module")
@@ -431,9 +431,9 @@ def test_concurrent_reads_of_a_growing_log_keep_each_record_once(tmp_path):
     mock) inside the log's refresh, just before it stores the new records, while a second reader
     refreshes; then the first goes on. Each record must still be there once."""
     from learning.pose_log import PoseLogWriter, _Records
-    from server.timeline import RunPoses
+    from server.store.poses import RunPoses
 
-    cfg = from_dict(ExperimentConfig, {})
+    cfg = from_dict(RunConfig, {})
     (tmp_path / "config.json").write_text(json.dumps({"config": {}}))
     (tmp_path / "events.jsonl").write_text("")
     writer = PoseLogWriter(tmp_path, nq=33, n_segments=cfg.system.cpg.n_segments, dt_s=DT_S, mn_every=2)

@@ -7,10 +7,10 @@ import time
 import numpy as np
 import pytest
 
-from learning.config import ExperimentConfig, from_dict
-from server.commands import CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed
-from server.status import CURVE_COLUMNS
-from server.worker import TrainingWorker
+from learning.config import RunConfig, from_dict
+from server.live.commands import CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed
+from server.live.status import CURVE_COLUMNS
+from server.live.worker import TrainingWorker
 
 
 class RecordingPublisher:
@@ -42,7 +42,7 @@ class RecordingPublisher:
 
 
 def cfg(**fields):
-    return from_dict(ExperimentConfig, {"duration_s": 1000.0, **fields})
+    return from_dict(RunConfig, {"duration_s": 1000.0, **fields})
 
 
 @pytest.fixture

@@ -96,7 +96,8 @@ def load(base: str, pid: int, seconds: float, viewers: int = 10, rate_hz: float 
     longest gap in the loaded window, the server's resident memory at its start and end (process
     ``pid``) and the run's real-time factor during it."""
     import threading
-    import urllib.error
+
+    import httpx
 
     from server.tools.longrun import rss_mb
     from server.tools.served import get, status
@@ -120,7 +121,7 @@ def load(base: str, pid: int, seconds: float, viewers: int = 10, rate_hz: float 
                     if code != 200:
                         errors.append(f"GET {paths[k % len(paths)]}: {code}")
                 counts["answered"] += 1
-            except (urllib.error.URLError, OSError) as exc:
+            except (httpx.HTTPError, OSError) as exc:
                 errors.append(f"request {k}: {exc!r}")
             k += 1
             next_t += 1.0 / rate_hz

@@ -13,11 +13,11 @@ import socket
 import subprocess
 import sys
 import time
-import urllib.request
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import httpx
 import psutil
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
@@ -31,9 +31,11 @@ def free_port() -> int:
 
 
 def get(base: str, path: str, timeout_s: float = 10.0) -> tuple[int, bytes]:
-    """GET ``base + path``: (HTTP status, body). Raises urllib's HTTPError for 4xx/5xx."""
-    with urllib.request.urlopen(base + path, timeout=timeout_s) as r:
-        return r.status, r.read()
+    """GET ``base + path``: (HTTP status, body). Raises httpx.HTTPStatusError for 4xx/5xx (its
+    ``response.status_code`` says which) and httpx.TransportError when nothing answers."""
+    r = httpx.get(base + path, timeout=timeout_s)
+    r.raise_for_status()
+    return r.status_code, r.content
 
 
 def get_json(base: str, path: str, timeout_s: float = 10.0) -> Any:
@@ -41,24 +43,17 @@ def get_json(base: str, path: str, timeout_s: float = 10.0) -> Any:
 
 
 def post(base: str, path: str, body: Any = None, timeout_s: float = 10.0) -> Any:
-    """POST ``body`` as JSON; the answer's JSON. Raises urllib's HTTPError for 4xx/5xx."""
-    req = urllib.request.Request(
-        base + path, data=json.dumps(body or {}).encode(), headers={"Content-Type": "application/json"}
-    )
-    with urllib.request.urlopen(req, timeout=timeout_s) as r:
-        return json.load(r)
+    """POST ``body`` as JSON; the answer's JSON. Raises as :func:`get` does."""
+    r = httpx.post(base + path, json=body or {}, timeout=timeout_s)
+    r.raise_for_status()
+    return r.json()
 
 
 def put(base: str, path: str, body: Any, timeout_s: float = 10.0) -> Any:
-    """PUT ``body`` as JSON; the answer's JSON. Raises urllib's HTTPError for 4xx/5xx."""
-    req = urllib.request.Request(
-        base + path,
-        data=json.dumps(body).encode(),
-        method="PUT",
-        headers={"Content-Type": "application/json"},
-    )
-    with urllib.request.urlopen(req, timeout=timeout_s) as r:
-        return json.load(r)
+    """PUT ``body`` as JSON; the answer's JSON. Raises as :func:`get` does."""
+    r = httpx.put(base + path, json=body, timeout=timeout_s)
+    r.raise_for_status()
+    return r.json()
 
 
 def status(base: str) -> dict[str, Any]:
@@ -111,7 +106,7 @@ def start_server(
         try:
             get(base, "/api/health")
             return proc, base
-        except OSError:
+        except httpx.HTTPError:
             time.sleep(0.1)
     proc.kill()
     raise RuntimeError("snakecpg serve did not answer in time")

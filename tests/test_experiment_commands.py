@@ -1,20 +1,15 @@
 """The experiment commands' pieces: success rates with Wilson intervals, steering conditions, the
 steering grid and the frozen-policy evaluation behind the adaptation check (tiny budgets here; the
-real experiments are commands, README "Results")."""
+real experiments are commands, docs/results.md)."""
 
 import json
 
 import pytest
 
-from learning.config import ExperimentConfig, from_dict
-from learning.sweep import (
-    adaptation,
-    evaluate_policy,
-    format_adaptation,
-    parse_condition,
-    rate_text,
-    wilson_interval,
-)
+from learning.config import RunConfig, from_dict
+from learning.experiments import rate_text, wilson_interval
+from learning.experiments.reproduction import adaptation, evaluate_policy, format_adaptation
+from learning.experiments.steering import parse_condition
 
 
 def test_wilson_interval():
@@ -36,7 +31,7 @@ def test_conditions():
 
 
 def test_a_frozen_policy_is_evaluated_without_learning():
-    base = from_dict(ExperimentConfig, {"duration_s": 10.0})
+    base = from_dict(RunConfig, {"duration_s": 10.0})
     steer = [0.01, -0.01, 0.0]  # a right-handed controller: it turns the snake away from the target
     frozen = evaluate_policy(base, steer, friction=0.1, seed=0, settle_s=1.0, seconds=4.0)
     again = evaluate_policy(base, steer, friction=0.1, seed=0, settle_s=1.0, seconds=4.0)
@@ -87,7 +82,7 @@ def test_reproduce_command_runs_the_seeds_and_one_run_without_learning(tmp_path,
     stay at their start), the table and the experiment report come from the same folder."""
     exp = tmp_path / "exp"
     cmd = ["reproduce", "--seeds", "2", "--duration-s", "6"]
-    # --jobs 1: the runs in this process (the spawn pool of --jobs 2 is test_study's local_run).
+    # --jobs 1: the runs in this process (the spawn pool of --jobs 2 is test_experiments's local_run).
     cmd += ["--friction-schedule", "0:1.0,3:0.1", "--learner.actor-warmup-s", "1", "--jobs", "1"]
     cmd += ["--runs-dir", str(exp), "--quiet", "--out", str(tmp_path / "r.json")]
     out = snakecpg(*cmd)
@@ -106,7 +101,7 @@ def test_reproduce_command_runs_the_seeds_and_one_run_without_learning(tmp_path,
 
 
 def test_adaptation_pairs_the_policy_before_the_change_with_the_final_one():
-    base = from_dict(ExperimentConfig, {"duration_s": 10.0})
+    base = from_dict(RunConfig, {"duration_s": 10.0})
     phases = [
         {"friction": 1.0, "final_weights": [0.0, 0.0, 0.0]},
         {"friction": 0.1, "final_weights": [0.01, -0.01, 0.0]},
@@ -120,7 +115,7 @@ def test_adaptation_pairs_the_policy_before_the_change_with_the_final_one():
 
 
 def test_the_adaptation_control_sets_w3_in_both_policies_and_keeps_the_steering_gains():
-    base = from_dict(ExperimentConfig, {"duration_s": 10.0})
+    base = from_dict(RunConfig, {"duration_s": 10.0})
     phases = [
         {"friction": 1.0, "final_weights": [0.0, 0.001, -0.02]},
         {"friction": 0.1, "final_weights": [-0.001, 0.002, 0.03]},

@@ -1,4 +1,4 @@
-"""Experiments as files (learning/study.py): an experiment's TOML checked before any run, the shipped
+"""Experiments as files (learning/experiments/): an experiment's TOML checked before any run, the shipped
 experiments, running one into a resumable experiment folder (a local process pool, and a real Ray),
 a driver killed with SIGKILL mid-experiment, a failing run among good ones, and the report's
 statistics and figures over seeds.
@@ -31,27 +31,27 @@ import numpy as np
 import pytest
 
 from learning.agent import LearnerConfig
-from learning.config import ConfigError, ExperimentConfig, from_dict, to_dict
-from learning.experiment import run_experiment
-from learning.run_folder import read_events, read_metrics
-from learning.study import (
+from learning.config import ConfigError, RunConfig, from_dict, to_dict
+from learning.experiments import (
     EXPERIMENT_FILE,
     RUNS_SUBDIR,
-    StudyFolder,
-    _run_one,
+    ExperimentFolder,
     bootstrap_interval,
-    find_study,
+    experiment_report,
+    find_experiment,
     format_report,
-    load_study,
-    parse_study,
-    run_state,
-    run_study,
+    load_experiment,
+    parse_experiment,
+    run_experiment,
     shipped,
-    study_report,
     wilson_interval,
     write_figures,
 )
-from learning.sweep import parse_condition, reproduction_study, steering_config, steering_study
+from learning.experiments.reproduction import reproduction_experiment
+from learning.experiments.running import train_one
+from learning.experiments.steering import parse_condition, steering_config, steering_experiment
+from learning.run_folder import read_events, read_metrics, run_state
+from learning.training import train
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
@@ -103,7 +103,7 @@ seed = {list(range(KILL_SEEDS))}
 """
 
 
-def as_json(cfg: ExperimentConfig) -> dict:
+def as_json(cfg: RunConfig) -> dict:
     """The config as config.json stores it (tuples become lists)."""
     return json.loads(json.dumps(to_dict(cfg)))
 
@@ -120,7 +120,7 @@ def summary_of(folder: Path, run_id: str) -> dict:
     return json.loads((run_dir(folder, run_id) / "summary.json").read_text())
 
 
-def is_complete(folder: Path, run_id: str, cfg: ExperimentConfig) -> bool:
+def is_complete(folder: Path, run_id: str, cfg: RunConfig) -> bool:
     """The run's summary says finished at its full duration and metrics.csv has every row."""
     summary = summary_of(folder, run_id)
     metrics = read_metrics(run_dir(folder, run_id))
@@ -133,11 +133,11 @@ def is_complete(folder: Path, run_id: str, cfg: ExperimentConfig) -> bool:
     )
 
 
-def start_cli_run(study_file: Path, out: Path, log: Path) -> subprocess.Popen:
+def start_cli_run(experiment_file: Path, out: Path, log: Path) -> subprocess.Popen:
     """``snakecpg experiment run FILE --out DIR --jobs 1 --quiet`` in its own session (process group)."""
     with open(log, "wb") as fh:
         return subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "experiment", "run", str(study_file)]
+            [sys.executable, "-m", "server.cli", "experiment", "run", str(experiment_file)]
             + ["--out", str(out), "--jobs", "1", "--quiet"],
             cwd=ROOT,
             stdout=fh,
@@ -174,16 +174,16 @@ def wait_for(predicate, proc: subprocess.Popen, log: Path, timeout_s: float = 12
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    path = tmp_path_factory.mktemp("study") / "tiny.toml"
+    path = tmp_path_factory.mktemp("experiment") / "tiny.toml"
     path.write_text(TINY_TOML)
-    return load_study(path)
+    return load_experiment(path)
 
 
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory, tiny):
     """The tiny experiment run locally, 2 processes: its folder."""
     folder = tmp_path_factory.mktemp("local") / "tiny"
-    run_study(tiny, folder, engine="local", jobs=2)
+    run_experiment(tiny, folder, engine="local", jobs=2)
     return folder
 
 
@@ -197,7 +197,7 @@ def test_runs_are_the_product_of_cases_and_grid_in_file_order():
         "mu0.1 -45": {"friction_schedule": "0:0.1", "initial_heading_deg": -45.0},
     }
     sigmas, seeds = [0.02, 0.03, 0.04], [0, 1]
-    study = parse_study(
+    experiment = parse_experiment(
         {
             "name": "product",
             "base": {"duration_s": 2.0, "learner": {"lam": 0.8}},
@@ -205,30 +205,32 @@ def test_runs_are_the_product_of_cases_and_grid_in_file_order():
             "cases": cases,
         }
     )
-    runs = study.runs()
+    runs = experiment.runs()
     expected = list(itertools.product(cases, sigmas, seeds))
     assert [(r.params["case"], r.params["learner.sigma"], r.params["seed"]) for r in runs] == expected
     assert [r.index for r in runs] == list(range(len(expected)))
     assert len({r.run_id for r in runs}) == len(runs)
     assert all(RUN_ID_RE.fullmatch(r.run_id) for r in runs), [r.run_id for r in runs]
     for r, (case, sigma, seed) in zip(runs, expected, strict=True):
-        cfg = study.config(r)
+        cfg = experiment.config(r)
         assert (cfg.learner.sigma, cfg.seed, cfg.learner.lam, cfg.duration_s) == (sigma, seed, 0.8, 2.0)
         assert cfg.initial_heading_deg == cases[case]["initial_heading_deg"]
         assert cfg.friction_schedule == ((0.0, float(cases[case]["friction_schedule"][2:])),)
     cells = {}
     for r in runs:
-        cells.setdefault(study.cell_of(r), set()).add((r.params["case"], r.params["learner.sigma"]))
+        cells.setdefault(experiment.cell_of(r), set()).add((r.params["case"], r.params["learner.sigma"]))
     assert len(cells) == len(cases) * len(sigmas)  # one cell per (case, sigma): the seed is dropped
     assert all(len(members) == 1 for members in cells.values())
     for cell, ((case, sigma),) in cells.items():
         assert case in cell and str(sigma) in cell and "seed" not in cell
 
-    grid_only = parse_study({"name": "g", "grid": {"seed": [3, 4], "learner.sigma": [0.02, 0.03]}}).runs()
+    grid_only = parse_experiment(
+        {"name": "g", "grid": {"seed": [3, 4], "learner.sigma": [0.02, 0.03]}}
+    ).runs()
     assert [(r.params["seed"], r.params["learner.sigma"]) for r in grid_only] == list(
         itertools.product([3, 4], [0.02, 0.03])
     )
-    single = parse_study({"name": "one", "base": {"seed": 7}})
+    single = parse_experiment({"name": "one", "base": {"seed": 7}})
     (only,) = single.runs()
     assert (
         single.config(only).seed == 7 and single.cell_of(only) == "all" and RUN_ID_RE.fullmatch(only.run_id)
@@ -239,7 +241,7 @@ def test_run_ids_stay_in_their_alphabet_whatever_the_names_and_values():
     """Case names with spaces, slashes, dots and non-ASCII letters, long names and list values still
     give unique run ids of 1-64 characters of [0-9A-Za-z_-] (they are folder names)."""
     long_name = "a very long case name / with ../ slashes, dots and ü " * 3
-    study = parse_study(
+    experiment = parse_experiment(
         {
             "name": "ids",
             "base": {"duration_s": 2.0},
@@ -247,7 +249,7 @@ def test_run_ids_stay_in_their_alphabet_whatever_the_names_and_values():
             "cases": {long_name: {}, "../x": {}, "+45": {}, "-45": {}},
         }
     )
-    runs = study.runs()
+    runs = experiment.runs()
     assert len(runs) == 4 * 2 * 2
     assert len({r.run_id for r in runs}) == len(runs)
     bad = [r.run_id for r in runs if not RUN_ID_RE.fullmatch(r.run_id)]
@@ -292,7 +294,7 @@ def test_run_ids_stay_in_their_alphabet_whatever_the_names_and_values():
 def test_malformed_experiments_are_rejected_naming_the_field(doc, field):
     """Each malformed experiment is a ConfigError whose message names the offending field."""
     with pytest.raises(ConfigError) as err:
-        parse_study(doc)
+        parse_experiment(doc)
     assert field in str(err.value)
 
 
@@ -305,8 +307,8 @@ def test_a_combination_that_no_part_makes_invalid_is_rejected_before_any_run():
         "cases": {"narrow": {"learner": {"drive_max": 0.5}}},
     }
     with pytest.raises(ConfigError) as err:
-        parse_study(doc)
-    fine = parse_study({**doc, "grid": {"learner.drive_min": [0.4]}}).runs()  # 0.4 < 0.5 is fine
+        parse_experiment(doc)
+    fine = parse_experiment({**doc, "grid": {"learner.drive_min": [0.4]}}).runs()  # 0.4 < 0.5 is fine
     assert len(fine) == 1
     assert "drive_max" in str(err.value) and "run r0001" in str(err.value)
 
@@ -315,35 +317,35 @@ def test_errors_in_the_base_name_the_field_under_base():
     """An unknown field of the base is named base.learner.sigmaa, as every other table's field is
     (grid.learner.sigma[1], cases.a, success.max); so is each of several bad base fields."""
     with pytest.raises(ConfigError) as err:
-        parse_study({"name": "x", "base": {"learner": {"sigmaa": 0.1}}})
+        parse_experiment({"name": "x", "base": {"learner": {"sigmaa": 0.1}}})
     assert "base.learner.sigmaa" in str(err.value)
     with pytest.raises(ConfigError) as err:
-        parse_study({"name": "x", "base": {"seed": "one", "duration_s": "long"}})
+        parse_experiment({"name": "x", "base": {"seed": "one", "duration_s": "long"}})
     assert "base.seed" in str(err.value) and "base.duration_s" in str(err.value)
 
 
 def test_files_invalid_toml_or_missing_are_rejected(tmp_path):
-    """load_study reads the file as TOML and checks it like parse_study; invalid TOML, a missing file
-    and a malformed experiment are ConfigErrors naming the file or the field; a good file keeps its
-    text (experiment.json stores it)."""
+    """load_experiment reads the file as TOML and checks it like parse_experiment; invalid TOML, a
+    missing file and a malformed experiment are ConfigErrors naming the file or the field; a good
+    file keeps its text (experiment.json stores it)."""
     bad = tmp_path / "broken.toml"
     bad.write_text('name = "x"\n[grid\nseed = [0]\n')
     with pytest.raises(ConfigError, match=r"broken\.toml: not valid TOML"):
-        load_study(bad)
+        load_experiment(bad)
     with pytest.raises(ConfigError, match="cannot be read"):
-        load_study(tmp_path / "missing.toml")
+        load_experiment(tmp_path / "missing.toml")
     malformed = tmp_path / "malformed.toml"
     malformed.write_text('name = "x"\n[grid]\n"learner.sigma" = [0.02, -1]\n')
     with pytest.raises(ConfigError, match=re.escape("grid.learner.sigma[1]")):
-        load_study(malformed)
+        load_experiment(malformed)
     good = tmp_path / "good.toml"
     good.write_text(TINY_TOML)
-    study = load_study(good)
-    assert study.text == TINY_TOML and study.name == "tiny" and len(study.runs()) == 4
-    assert study.config(study.runs()[0]).learner.actor_warmup_s == 1.0  # [base.learner] kept
-    assert find_study(str(good)).runs() == study.runs()
-    with pytest.raises(ConfigError, match="no shipped experiment 'no-such-study'"):
-        find_study("no-such-study")
+    experiment = load_experiment(good)
+    assert experiment.text == TINY_TOML and experiment.name == "tiny" and len(experiment.runs()) == 4
+    assert experiment.config(experiment.runs()[0]).learner.actor_warmup_s == 1.0  # [base.learner] kept
+    assert find_experiment(str(good)).runs() == experiment.runs()
+    with pytest.raises(ConfigError, match="no shipped experiment 'no-such-experiment'"):
+        find_experiment("no-such-experiment")
 
 
 # ---------------------------------------------------------------------- the shipped experiments
@@ -360,11 +362,11 @@ def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
     files = shipped()
     assert sorted(files) == sorted(expected)
     for name, path in files.items():
-        study = load_study(path)
-        n = math.prod(len(v) for v in study.grid.values()) * max(1, len(study.cases))
-        assert len(study.runs()) == n == expected[name]
-        assert study.success is not None
-        assert find_study(name).runs() == study.runs()
+        experiment = load_experiment(path)
+        n = math.prod(len(v) for v in experiment.grid.values()) * max(1, len(experiment.cases))
+        assert len(experiment.runs()) == n == expected[name]
+        assert experiment.success is not None
+        assert find_experiment(name).runs() == experiment.runs()
     out = snakecpg("experiment", "list")
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
@@ -377,17 +379,17 @@ def test_the_sweep_45_file_is_the_steering_sweep():
     """sweep-45.toml builds, run by run, exactly the configs learning.sweep.steering_config builds for
     the same (condition, seed, offset) (1000 s, switch at 500 s): the file is the sweep the README
     reports."""
-    study = find_study("sweep-45")
-    runs = study.runs()
+    experiment = find_experiment("sweep-45")
+    runs = experiment.runs()
     assert len(runs) == 40
     seen = set()
     for r in runs:
         condition, offset = r.params["case"].split(" ")
         seed = r.params["seed"]
         expected = steering_config(
-            ExperimentConfig(), parse_condition(condition), seed, float(offset), 1000.0, 500.0
+            RunConfig(), parse_condition(condition), seed, float(offset), 1000.0, 500.0
         )
-        assert to_dict(study.config(r)) == to_dict(expected), r.params
+        assert to_dict(experiment.config(r)) == to_dict(expected), r.params
         seen.add((condition, seed, float(offset)))
     conditions = ["mu1.0", "mu0.1", "switch1.0to0.1", "switch0.1to1.0"]
     assert seen == set(itertools.product(conditions, range(5), (45.0, -45.0)))
@@ -396,7 +398,7 @@ def test_the_sweep_45_file_is_the_steering_sweep():
 def test_a_case_that_sets_a_grid_key_runs_once_per_other_combination():
     """A control case pinning ``seed`` (and learning off) runs once per sigma, not once per seed; its
     params show the pinned seed; the other case crosses every grid list."""
-    study = parse_study(
+    experiment = parse_experiment(
         tomllib.loads(
             """
 name = "pinned"
@@ -410,7 +412,7 @@ learner.learning = false
 """
         )
     )
-    runs = study.runs()
+    runs = experiment.runs()
     learning = [r for r in runs if r.params["case"] == "learning"]
     control = [r for r in runs if r.params["case"] == "control"]
     assert [(r.params["learner.sigma"], r.params["seed"]) for r in learning] == list(
@@ -421,9 +423,9 @@ learner.learning = false
         {"case": "control", "learner.sigma": 0.03, "seed": 7},
     ]
     for r in control:
-        cfg = study.config(r)
+        cfg = experiment.config(r)
         assert (cfg.seed, cfg.learner.learning, cfg.learner.sigma) == (7, False, r.params["learner.sigma"])
-    assert all(study.config(r).learner.learning for r in learning)
+    assert all(experiment.config(r).learner.learning for r in learning)
     assert len({r.run_id for r in runs}) == len(runs) == 8
 
 
@@ -435,25 +437,25 @@ def test_the_commands_are_aliases_of_the_shipped_files():
     five = ["mu0.05", "mu0.2", "mu0.5", "mu1", "mu2"]
     walk = "0:1.0,500:0.3,1000:2.0,1500:0.1,2000:0.6,2500:1.0"
     cases = {
-        "sweep-45": steering_study({}, paper, list(range(5)))[0],
-        "steering-grid": steering_study({}, five, [0, 1, 2], offsets_deg=[45.0, -45.0, 90.0, -90.0])[0],
-        "aligned-hold": steering_study({}, five, [0, 1, 2], offsets_deg=[0.0])[0],
-        "paper-10-seeds": reproduction_study({}, list(range(10)), include_no_learning=False)[0],
-        "friction-walk": reproduction_study({"friction_schedule": walk}, list(range(5)), False)[0],
+        "sweep-45": steering_experiment({}, paper, list(range(5)))[0],
+        "steering-grid": steering_experiment({}, five, [0, 1, 2], offsets_deg=[45.0, -45.0, 90.0, -90.0])[0],
+        "aligned-hold": steering_experiment({}, five, [0, 1, 2], offsets_deg=[0.0])[0],
+        "paper-10-seeds": reproduction_experiment({}, list(range(10)), include_no_learning=False)[0],
+        "friction-walk": reproduction_experiment({"friction_schedule": walk}, list(range(5)), False)[0],
     }
-    for name, study in cases.items():
-        assert study.name == name
-        assert study.digest() == find_study(name).digest()
-    own, tags = reproduction_study({}, list(range(5)))
+    for name, experiment in cases.items():
+        assert experiment.name == name
+        assert experiment.digest() == find_experiment(name).digest()
+    own, tags = reproduction_experiment({}, list(range(5)))
     assert re.fullmatch(r"reproduce-[0-9a-f]{8}", own.name) and own.name[10:] == own.digest()[:8]
     assert len(own.runs()) == 6  # five learning seeds and one run without learning
     assert [t["learning"] for t in tags.values()] == [True] * 5 + [False]
     assert not own.config(own.runs()[-1]).learner.learning and own.config(own.runs()[-1]).seed == 0
-    other, _ = steering_study({"learner": {"sigma": 0.05}}, paper, list(range(5)))
+    other, _ = steering_experiment({"learner": {"sigma": 0.05}}, paper, list(range(5)))
     assert other.name.startswith("sweep-") and other.name != "sweep-45"
     for twice in (["mu1.0", "mu1.0"], ["mu1.0", "mu1"]):
         with pytest.raises(ConfigError, match="given twice"):
-            steering_study({}, twice, [0])
+            steering_experiment({}, twice, [0])
 
 
 def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_changes_it():
@@ -462,49 +464,46 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     digest, so a folder made before them still resumes; set, they make another experiment."""
     from learning.config import identity_dict
 
-    doc = identity_dict(ExperimentConfig())
+    doc = identity_dict(RunConfig())
     assert (
         "speed_centres" not in doc["learner"]["critic"] and "speed_range_mps" not in doc["learner"]["critic"]
     )
-    before = {k: v for k, v in to_dict(ExperimentConfig()).items() if k != "learner"}
+    before = {k: v for k, v in to_dict(RunConfig()).items() if k != "learner"}
     assert {k: v for k, v in doc.items() if k != "learner"} == before
-    grid = find_study("aligned-hold")
-    on = steering_study({"learner": {"critic": {"speed_centres": 7}}}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
-    off = steering_study({}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
+    grid = find_experiment("aligned-hold")
+    on = steering_experiment(
+        {"learner": {"critic": {"speed_centres": 7}}}, ["mu0.05"], [0], offsets_deg=[0.0]
+    )[0]
+    off = steering_experiment({}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
     assert on.digest() != off.digest() and grid.digest() != on.digest()
     assert identity_dict(on.config(on.runs()[0]))["learner"]["critic"]["speed_centres"] == 7
-    lam = steering_study({"learner": {"actor_bias_lam": 0.95}}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
+    lam = steering_experiment({"learner": {"actor_bias_lam": 0.95}}, ["mu0.05"], [0], offsets_deg=[0.0])[0]
     assert lam.digest() not in (off.digest(), on.digest())
     # A learner with no bound on the gain and the paper's one trace (None, or w3's lambda equal to
     # the shared one, as configs/first-model.toml writes it) hashes as it did before those fields.
     for one_trace in (None, LearnerConfig().lam):
         learner = {"actor_bias_lam": one_trace, "steering_gain_max": 0.0}
-        old = identity_dict(from_dict(ExperimentConfig, {"learner": learner}))
+        old = identity_dict(from_dict(RunConfig, {"learner": learner}))
         assert "actor_bias_lam" not in old["learner"] and "steering_gain_max" not in old["learner"]
-    assert (
-        identity_dict(ExperimentConfig())["learner"]["steering_gain_max"] == LearnerConfig().steering_gain_max
-    )
+    assert identity_dict(RunConfig())["learner"]["steering_gain_max"] == LearnerConfig().steering_gain_max
     # The bound's lower end: hashed at 0 (the sign prior), left out where it is the symmetric one
     # (None or minus the bound: the runs before the field, bit for bit) or where there is no bound.
-    assert identity_dict(ExperimentConfig())["learner"]["steering_gain_min"] == 0.0
+    assert identity_dict(RunConfig())["learner"]["steering_gain_min"] == 0.0
     g_max = LearnerConfig().steering_gain_max
     for learner in ({"steering_gain_min": None}, {"steering_gain_min": -g_max}, {"steering_gain_max": 0.0}):
-        assert (
-            "steering_gain_min"
-            not in identity_dict(from_dict(ExperimentConfig, {"learner": learner}))["learner"]
-        )
+        assert "steering_gain_min" not in identity_dict(from_dict(RunConfig, {"learner": learner}))["learner"]
     # w3's own delta baseline and its band projection (probes, off by default): left out while
     # inert (None; 0 where the shared one is 0 too, the same runs bit for bit; projection off),
     # hashed when set.
-    doc = identity_dict(ExperimentConfig())["learner"]
+    doc = identity_dict(RunConfig())["learner"]
     assert "actor_bias_delta_baseline_steps" not in doc and "common_drive_projection" not in doc
     both_off = {"actor_delta_baseline_steps": 0.0, "actor_bias_delta_baseline_steps": 0.0}
     assert (
         "actor_bias_delta_baseline_steps"
-        not in (identity_dict(from_dict(ExperimentConfig, {"learner": both_off}))["learner"])
+        not in (identity_dict(from_dict(RunConfig, {"learner": both_off}))["learner"])
     )
     probe = {"actor_bias_delta_baseline_steps": 500.0, "common_drive_projection": True}
-    doc = identity_dict(from_dict(ExperimentConfig, {"learner": probe}))["learner"]
+    doc = identity_dict(from_dict(RunConfig, {"learner": probe}))["learner"]
     assert doc["actor_bias_delta_baseline_steps"] == 500.0 and doc["common_drive_projection"] is True
 
 
@@ -531,15 +530,15 @@ def test_a_local_run_writes_experiment_json_and_every_run_folder(tiny, local_run
         assert config_doc["seed"] == r.params["seed"]
         assert is_complete(local_run, r.run_id, tiny.config(r))
         assert run_state(d) == "finished"
-    assert StudyFolder(local_run, tiny).states() == {r.run_id: "finished" for r in runs}
+    assert ExperimentFolder(local_run, tiny).states() == {r.run_id: "finished" for r in runs}
 
 
 def test_each_run_is_byte_identical_to_the_same_config_run_alone(tiny, local_run, tmp_path):
-    """A run in the pool writes the very metrics.csv that learning.experiment.run_experiment writes for
+    """A run in the pool writes the very metrics.csv that learning.training.train writes for
     its config in this process (and the 4 runs differ: the grid and the seeds mattered)."""
     metrics = []
     for r in tiny.runs():
-        trainer, summary = run_experiment(tiny.config(r), runs_dir=tmp_path, plots=False)
+        trainer, summary = train(tiny.config(r), runs_dir=tmp_path, plots=False)
         assert summary["state"] == "finished"
         ours = run_dir(local_run, r.run_id) / "metrics.csv"
         assert filecmp.cmp(ours, trainer.run_dir / "metrics.csv", shallow=False), r.run_id
@@ -549,10 +548,10 @@ def test_each_run_is_byte_identical_to_the_same_config_run_alone(tiny, local_run
 
 
 def test_the_report_follows_the_runs_summaries(tiny, local_run):
-    """study_report: one cell per sigma with both seeds done, successes as Success.judge counts them
+    """experiment_report: one cell per sigma with both seeds done, successes as Success.judge counts them
     (with the Wilson interval), per phase means over the seeds inside their bootstrap intervals and the
     weights' sd over seeds; format_report shows each cell."""
-    report = study_report(local_run)
+    report = experiment_report(local_run)
     by_cell = {}
     for r in tiny.runs():
         by_cell.setdefault(tiny.cell_of(r), []).append(summary_of(local_run, r.run_id))
@@ -625,7 +624,7 @@ def test_a_finished_experiment_is_kept_and_an_interrupted_run_alone_is_redone(ti
 
     before = mtimes()
     calls = []
-    run_study(tiny, folder, jobs=2, progress=lambda result, counts: calls.append((result, counts)))
+    run_experiment(tiny, folder, jobs=2, progress=lambda result, counts: calls.append((result, counts)))
     assert calls == []
     assert mtimes() == before
     assert all(e["state"] == "finished" for e in experiment_doc(folder)["runs"])
@@ -636,8 +635,8 @@ def test_a_finished_experiment_is_kept_and_an_interrupted_run_alone_is_redone(ti
     (d / "summary.json").unlink()
     (d / "stray.txt").write_text("left by a killed run")
     assert run_state(d) == "interrupted"
-    assert StudyFolder(folder, tiny).states()[victim.run_id] == "interrupted"
-    run_study(tiny, folder, jobs=1, progress=lambda result, counts: calls.append((result, counts)))
+    assert ExperimentFolder(folder, tiny).states()[victim.run_id] == "interrupted"
+    run_experiment(tiny, folder, jobs=1, progress=lambda result, counts: calls.append((result, counts)))
     assert [result["run_id"] for result, _ in calls] == [victim.run_id]
     assert calls[0][0]["state"] == "finished" and calls[0][1] == {"finished": 4}
     assert not (d / "stray.txt").exists()
@@ -659,11 +658,11 @@ def test_another_experiment_is_refused_in_the_folder(tiny, local_run, tmp_path):
     shutil.copytree(local_run, folder)
     other_file = tmp_path / "other.toml"
     other_file.write_text(TINY_TOML.replace('name = "tiny"', 'name = "other"'))
-    other = load_study(other_file)
+    other = load_experiment(other_file)
     assert [r.run_id for r in other.runs()] == [r.run_id for r in tiny.runs()]
     doc_before = (folder / EXPERIMENT_FILE).read_bytes()
     with pytest.raises(ConfigError, match="'tiny'"):
-        run_study(other, folder, jobs=1)
+        run_experiment(other, folder, jobs=1)
     assert (folder / EXPERIMENT_FILE).read_bytes() == doc_before
 
 
@@ -674,10 +673,10 @@ def test_an_edited_experiment_does_not_keep_the_old_files_runs(tiny, local_run, 
     shutil.copytree(local_run, folder)
     edited_file = tmp_path / "edited.toml"
     edited_file.write_text(TINY_TOML.replace("duration_s = 4.0", "duration_s = 2.0"))
-    edited = load_study(edited_file)
+    edited = load_experiment(edited_file)
     assert edited.name == tiny.name and edited.text != tiny.text
     try:
-        run_study(edited, folder, jobs=1)
+        run_experiment(edited, folder, jobs=1)
     except ConfigError:
         return  # refused: fine
     assert experiment_doc(folder)["file"] == edited.text
@@ -687,21 +686,22 @@ def test_an_edited_experiment_does_not_keep_the_old_files_runs(tiny, local_run, 
 
 
 def test_an_unknown_engine_is_refused_before_the_folder_changes(tiny, tmp_path):
-    """run_study(engine="slurm") is a ConfigError that leaves no experiment claiming running runs."""
+    """run_experiment(engine="slurm") is a ConfigError that leaves no experiment claiming running runs."""
     folder = tmp_path / "tiny"
     with pytest.raises(ConfigError, match="engine"):
-        run_study(tiny, folder, engine="slurm")
+        run_experiment(tiny, folder, engine="slurm")
     doc_path = folder / EXPERIMENT_FILE
     assert not doc_path.exists() or experiment_doc(folder)["counts"]["running"] == 0
 
 
 def test_an_experiment_parsed_from_a_dict_can_be_reported(tmp_path, without_run_plots):
-    """run_study accepts any Study, parse_study's too; its folder's report must work like a file's."""
-    study = parse_study({"name": "from-dict", "base": {"duration_s": 2.0}, "grid": {"seed": [0]}})
+    """run_experiment accepts any Experiment, parse_experiment's too; its folder's report must work
+    like a file's."""
+    experiment = parse_experiment({"name": "from-dict", "base": {"duration_s": 2.0}, "grid": {"seed": [0]}})
     folder = tmp_path / "from-dict"
-    run_study(study, folder, jobs=1)
+    run_experiment(experiment, folder, jobs=1)
     assert experiment_doc(folder)["counts"]["finished"] == 1
-    report = study_report(folder)
+    report = experiment_report(folder)
     assert report["name"] == "from-dict" and report["cells"][0]["n_done"] == 1
 
 
@@ -709,15 +709,15 @@ def test_an_experiment_parsed_from_a_dict_can_be_reported(tmp_path, without_run_
 @pytest.fixture(scope="module")
 def killed(tmp_path_factory):
     """``snakecpg experiment run`` of 6 runs of 20 s, SIGKILLed (its whole process group) once
-    experiment.json shows 2 finished: the folder, the study, experiment.json and each finished run's
+    experiment.json shows 2 finished: the folder, the experiment, experiment.json and each finished run's
     summary.json mtime at the kill."""
     base = tmp_path_factory.mktemp("killed")
-    study_file = base / "kill.toml"
-    study_file.write_text(KILL_TOML)
-    study = load_study(study_file)
+    experiment_file = base / "kill.toml"
+    experiment_file.write_text(KILL_TOML)
+    experiment = load_experiment(experiment_file)
     out = base / "kill"
     log = base / "driver.log"
-    proc = start_cli_run(study_file, out, log)
+    proc = start_cli_run(experiment_file, out, log)
     try:
 
         def two_finished():
@@ -730,13 +730,13 @@ def killed(tmp_path_factory):
     finally:
         kill_group(proc)
     doc = experiment_doc(out)
-    states = StudyFolder(out, study).states()
+    states = ExperimentFolder(out, experiment).states()
     finished = {e["run_id"] for e in doc["runs"] if e["state"] == "finished"}
     finished |= {run_id for run_id, st in states.items() if st == "finished"}
     mtimes = {run_id: (run_dir(out, run_id) / "summary.json").stat().st_mtime_ns for run_id in finished}
     return {
         "folder": out,
-        "study": study,
+        "experiment": experiment,
         "doc": doc,
         "states": states,
         "finished": finished,
@@ -748,13 +748,13 @@ def killed(tmp_path_factory):
 def test_killing_the_driver_loses_no_finished_run(killed):
     """Every run experiment.json or its folder calls finished at the kill is complete (summary.json,
     every metrics.csv row); running again finishes the rest and redoes none of those."""
-    folder, study = killed["folder"], killed["study"]
-    configs = {r.run_id: study.config(r) for r in study.runs()}
+    folder, experiment = killed["folder"], killed["experiment"]
+    configs = {r.run_id: experiment.config(r) for r in experiment.runs()}
     assert 2 <= len(killed["finished"]) < KILL_SEEDS  # killed mid-experiment
     for run_id in killed["finished"]:
         assert is_complete(folder, run_id, configs[run_id]), run_id
     calls = []
-    run_study(study, folder, jobs=2, progress=lambda result, counts: calls.append(result["run_id"]))
+    run_experiment(experiment, folder, jobs=2, progress=lambda result, counts: calls.append(result["run_id"]))
     assert sorted(calls) == sorted(set(configs) - killed["finished"])
     doc = experiment_doc(folder)
     assert doc["counts"]["finished"] == KILL_SEEDS and doc["n_runs"] == KILL_SEEDS
@@ -776,10 +776,10 @@ def test_after_a_kill_experiment_json_calls_running_only_runs_that_started(kille
 def test_a_run_killed_while_drawing_its_plots_is_complete_after_resuming(tmp_path):
     """Kill the driver right after a run's summary.json is complete (while it draws its plots, about
     1 s with matplotlib's import), then resume: every run folder holds everything a run writes."""
-    study_file = tmp_path / "plots.toml"
-    study_file.write_text('name = "plots"\n[base]\nduration_s = 2.0\n[grid]\nseed = [0]\n')
-    study = load_study(study_file)
-    (run,) = study.runs()
+    experiment_file = tmp_path / "plots.toml"
+    experiment_file.write_text('name = "plots"\n[base]\nduration_s = 2.0\n[grid]\nseed = [0]\n')
+    experiment = load_experiment(experiment_file)
+    (run,) = experiment.runs()
     out, log = tmp_path / "plots", tmp_path / "driver.log"
     summary_path = run_dir(out, run.run_id) / "summary.json"
 
@@ -789,12 +789,12 @@ def test_a_run_killed_while_drawing_its_plots_is_complete_after_resuming(tmp_pat
         except (OSError, ValueError, KeyError):
             return False
 
-    proc = start_cli_run(study_file, out, log)
+    proc = start_cli_run(experiment_file, out, log)
     try:
         wait_for(summary_written, proc, log, poll_s=0.002)
     finally:
         kill_group(proc)
-    run_study(study, out, jobs=1)
+    run_experiment(experiment, out, jobs=1)
     d = run_dir(out, run.run_id)
     assert run_state(d) == "finished"
     missing = [name for name in RUN_FILES if not (d / name).is_file()]
@@ -809,15 +809,15 @@ def test_a_failing_run_is_marked_failed_and_the_others_go_on(tmp_path, without_r
     # K_m = 1e12 (the muscle law's gain, eq. (1); any non-negative finite number passes the config)
     # makes the first control step's torques exceed MuJoCo's 1e10 bound on controls: MuJoCo flags a
     # bad control and the run fails in its first 0.1 s, deterministically.
-    study_file = tmp_path / "faulty.toml"
-    study_file.write_text(
+    experiment_file = tmp_path / "faulty.toml"
+    experiment_file.write_text(
         'name = "faulty"\n[base]\nduration_s = 2.0\n[grid]\n"system.muscle.k_m" = [1.6, 1e12, 0.8]\n'
     )
-    study = load_study(study_file)
+    experiment = load_experiment(experiment_file)
     folder = tmp_path / "faulty"
     results = []
-    run_study(study, folder, jobs=1, progress=lambda result, counts: results.append(result))
-    good, bad, other = study.runs()
+    run_experiment(experiment, folder, jobs=1, progress=lambda result, counts: results.append(result))
+    good, bad, other = experiment.runs()
     assert [r["run_id"] for r in results] == [good.run_id, bad.run_id, other.run_id]
     doc = experiment_doc(folder)
     assert doc["counts"]["finished"] == 2 and doc["counts"]["failed"] == 1
@@ -830,22 +830,25 @@ def test_a_failing_run_is_marked_failed_and_the_others_go_on(tmp_path, without_r
     assert run_state(run_dir(folder, bad.run_id)) == "failed"
     for r in (good, other):
         assert entry[r.run_id]["state"] == "finished" and entry[r.run_id]["error"] is None
-        assert is_complete(folder, r.run_id, study.config(r))
-    report = study_report(folder)
+        assert is_complete(folder, r.run_id, experiment.config(r))
+    report = experiment_report(folder)
     cells = {c["cell"]: c for c in report["cells"]}
-    assert (cells[study.cell_of(bad)]["n_done"], cells[study.cell_of(bad)]["n_failed"]) == (1, 1)
-    assert cells[study.cell_of(bad)]["phases"] == []
-    assert cells[study.cell_of(good)]["n_failed"] == 0 and len(cells[study.cell_of(good)]["phases"]) == 1
+    assert (cells[experiment.cell_of(bad)]["n_done"], cells[experiment.cell_of(bad)]["n_failed"]) == (1, 1)
+    assert cells[experiment.cell_of(bad)]["phases"] == []
+    assert (
+        cells[experiment.cell_of(good)]["n_failed"] == 0
+        and len(cells[experiment.cell_of(good)]["phases"]) == 1
+    )
     again = []
-    run_study(study, folder, jobs=1, progress=lambda result, counts: again.append(result))
+    run_experiment(experiment, folder, jobs=1, progress=lambda result, counts: again.append(result))
     assert again == []
     assert experiment_doc(folder)["counts"]["failed"] == 1
 
 
 def test_a_run_whose_config_is_rejected_is_reported_failed(tmp_path):
-    """_run_one (what a worker runs) never raises: a config from_dict rejects comes back failed, its
+    """train_one (what a worker runs) never raises: a config from_dict rejects comes back failed, its
     error naming the field, and no run folder is left."""
-    result = _run_one(({"learner": {"sigma": -1}}, str(tmp_path), "r0000-x"))
+    result = train_one(({"learner": {"sigma": -1}}, str(tmp_path), "r0000-x"))
     assert result["run_id"] == "r0000-x" and result["state"] == "failed"
     assert "ConfigError" in result["error"] and "learner.sigma" in result["error"]
     assert run_state(tmp_path / "r0000-x") == "pending"
@@ -860,7 +863,7 @@ def ray_run(tmp_path_factory, tiny):
     assert not ray.is_initialized()
     folder = tmp_path_factory.mktemp("ray") / "tiny"
     try:
-        run_study(tiny, folder, engine="ray", jobs=2)
+        run_experiment(tiny, folder, engine="ray", jobs=2)
         assert not ray.is_initialized()  # the engine shut down the Ray it started
     finally:
         if ray.is_initialized():
@@ -880,5 +883,5 @@ def test_the_ray_engine_gives_the_local_engines_runs(tiny, local_run, ray_run):
         assert sorted(p.name for p in ours.iterdir()) == sorted(p.name for p in theirs.iterdir())
         assert (ours / "metrics.csv").read_bytes() == (theirs / "metrics.csv").read_bytes(), r.run_id
         assert summary_of(ray_run, r.run_id)["phases"] == summary_of(local_run, r.run_id)["phases"]
-    assert study_report(ray_run) == study_report(local_run)
+    assert experiment_report(ray_run) == experiment_report(local_run)
     assert tomllib.loads(doc["file"]) == tomllib.loads(TINY_TOML)
