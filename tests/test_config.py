@@ -79,7 +79,8 @@ def test_toml_file(tmp_path):
 
 
 def test_the_first_models_config_file_loads():
-    """configs/first-model.toml (README) restores the first model's gains and learner settings."""
+    """configs/first-model.toml (docs/design-choices.md) restores the first model's gains and learner
+    settings."""
     path = Path(__file__).resolve().parents[1] / "configs" / "first-model.toml"
     cfg = from_dict(RunConfig, load_toml(path))
     muscle = cfg.system.muscle

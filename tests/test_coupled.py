@@ -53,12 +53,12 @@ def test_symmetric_drive_crawls_forward(system, mu, min_speed):
     system.set_friction(mu)
     headings, centroids = crawl(system, 0.5, 0.5, 20.0)
     speed = (centroids[-1, 0] - centroids[50, 0]) / 15.0
-    # Measured 1.28 m/s at mu 1.0 and 0.68 m/s at mu 0.1 (README); the bound leaves wide margin.
+    # Measured 1.28 m/s at mu 1.0 and 0.68 m/s at mu 0.1 (docs/results.md); the bound leaves wide margin.
     assert speed > min_speed
     # Roughly straight: the body does not wander off by more than 20 deg.
     assert abs(headings[-1]) < math.radians(20)
     # Wheels on the floor: at most sampled instants most of the 40 wheel contacts (2 per capsule
-    # wheel) are present. They come and go together (README, known limitations): measured at 53 %
+    # wheel) are present. They come and go together (docs/results.md, known limitations): measured at 53 %
     # (mu 0.1) to 60 % (mu 1) of instants, none at the others.
     contacts = []
     for _ in range(100):
@@ -104,7 +104,7 @@ def test_friction_change_takes_effect_at_next_step(system):
     d = system.data
 
     def step_in_contact():
-        # The wheels' contacts come and go together (README, known limitations): step until present.
+        # The wheels' contacts come and go together (docs/results.md, known limitations): step until present.
         for _ in range(100):
             mujoco.mj_step(system.model, d)
             if d.ncon > 0:
@@ -129,7 +129,7 @@ def test_bad_friction_is_rejected(system, bad):
 def test_timestep_matches_a_fine_reference():
     """The default 4 ms physics step (CPG at 2 ms) against a 0.5 ms reference (CPG at 0.5 ms).
 
-    Measured (README, 0.25 ms reference over 25 s): speed within 6 %, turn rate within 16 % at both
+    Measured (docs/results.md, 0.25 ms reference over 25 s): speed within 6 %, turn rate within 16 % at both
     frictions. Chaotic details differ, so the comparison is of rates over 20 s, not of end points.
     """
 

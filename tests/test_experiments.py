@@ -376,9 +376,9 @@ def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
 
 
 def test_the_sweep_45_file_is_the_steering_sweep():
-    """sweep-45.toml builds, run by run, exactly the configs learning.sweep.steering_config builds for
-    the same (condition, seed, offset) (1000 s, switch at 500 s): the file is the sweep the README
-    reports."""
+    """sweep-45.toml builds, run by run, exactly the configs that
+    learning.experiments.steering.steering_config builds for the same (condition, seed, offset)
+    (1000 s, switch at 500 s): the file is the sweep docs/results.md reports."""
     experiment = find_experiment("sweep-45")
     runs = experiment.runs()
     assert len(runs) == 40
@@ -430,7 +430,7 @@ learner.learning = false
 
 
 def test_the_commands_are_aliases_of_the_shipped_files():
-    """snakecpg sweep and reproduce with the flags the README gives build exactly the shipped
+    """snakecpg sweep and reproduce with the flags docs/experiments.md gives build exactly the shipped
     experiments (same run ids, same configs: the same digest), so they share their name and folder;
     other flags give their own experiment, named by its digest."""
     paper = "mu1.0,mu0.1,switch1.0to0.1,switch0.1to1.0".split(",")

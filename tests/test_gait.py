@@ -1,9 +1,10 @@
 """The open-loop gait scan (`snakecpg gait`): what it measures, its criteria, and its JSON.
 
-The whole scan over the friction range is a command (README "Open-loop gait"); here the criteria are
-checked on the physics at three frictions (slow: 16 crawls of 35 s, make test-slow; the fast set has
-the physics' forward crawl and turns in test_coupled and the commands' short scans here), and the
-criteria logic on made-up rows."""
+The whole scan over the friction range is a command (docs/results.md, "Open-loop gait across
+frictions"); here the criteria are checked on the physics at three frictions (slow: 16 crawls of 35
+s, make test-slow; the fast set has the physics' forward crawl and turns in test_coupled and the
+commands' short scans here), and the criteria logic on made-up rows.
+"""
 
 import json
 from dataclasses import replace
