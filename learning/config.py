@@ -322,9 +322,13 @@ def identity_dict(cfg: RunConfig) -> dict[str, Any]:
     """:func:`to_dict` less the fields that were added after runs existed and that change nothing at
     their inert value: what an experiment's digest hashes, so adding such a field does not turn
     every experiment folder made before it into "another version" of its experiment. Those are the
-    critic's speed basis while it is off (``learner.critic.speed_centres`` 0, and its range) and the
-    learner fields of :data:`_INERT_LEARNER_FIELDS` at their inert values."""
+    critic's speed basis while it is off (``learner.critic.speed_centres`` 0, and its range), the
+    "capsule" wheels (``system.model.wheel_model`` and its camber) and the learner fields of
+    :data:`_INERT_LEARNER_FIELDS` at their inert values."""
     doc = to_dict(cfg)
+    model = doc["system"]["model"]
+    if model["wheel_model"] == "capsule":  # the wheels before the choice existed
+        del model["wheel_model"], model["wheel_camber_deg"]
     learner = doc["learner"]
     critic = learner["critic"]
     if critic["speed_centres"] == 0:
@@ -332,6 +336,26 @@ def identity_dict(cfg: RunConfig) -> dict[str, Any]:
     for name in [name for name, inert in _INERT_LEARNER_FIELDS.items() if inert(learner)]:
         del learner[name]
     return doc
+
+
+RECORDED_BEFORE: dict[tuple[str, ...], Any] = {("system", "model", "wheel_model"): "capsule"}
+"""Fields whose default changed after runs were recorded: a run's config.json that lacks one was made
+with this value (a run folder written before the field existed)."""
+
+
+def from_record(doc: Any) -> RunConfig:
+    """The config of a run as its config.json recorded it (the document's ``config``): like
+    :func:`from_dict`, except that a field the record predates takes the value it had then
+    (:data:`RECORDED_BEFORE`), not today's default, so an old run replays and is drawn as it ran."""
+    if isinstance(doc, dict):
+        doc = json.loads(json.dumps(doc))  # a deep copy of plain data
+        for path, value in RECORDED_BEFORE.items():
+            node = doc
+            for key in path[:-1]:
+                node = node.setdefault(key, {}) if isinstance(node, dict) else None
+            if isinstance(node, dict):
+                node.setdefault(path[-1], value)
+    return from_dict(RunConfig, doc)
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:

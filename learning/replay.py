@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from learning.config import ConfigError, RunConfig, from_dict
+from learning.config import ConfigError, RunConfig, from_record
 from learning.run_folder import CONFIG_FILE, METRICS_FILE, read_config, read_events, read_metrics
 from learning.training import Trainer
 
@@ -24,7 +24,7 @@ def load_run(run_dir: str | Path) -> tuple[RunConfig, list[tuple[float, float, s
         doc = read_config(run_dir)
     except (OSError, json.JSONDecodeError) as exc:
         raise ConfigError(f"{run_dir}: no readable {CONFIG_FILE} ({exc})") from None
-    cfg = from_dict(RunConfig, doc["config"])
+    cfg = from_record(doc["config"])
     interventions = [
         (float(e["t_s"]), float(e["friction"]), str(e.get("source", "user")))
         for e in read_events(run_dir)

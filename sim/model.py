@@ -20,10 +20,13 @@ Geometry (paper Sec. 2.1, Fig. 1; the sizes are our choice, docs/design-choices.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+WHEEL_MODELS = ("capsule", "cambered")
 
 
 @dataclass(frozen=True)
@@ -68,8 +71,23 @@ class SnakeModelConfig:
     friction_cone: str = "pyramidal"
     """MuJoCo's friction cone, "pyramidal" or "elliptic"
     (docs/design-choices.md#capsule-wheels-and-the-friction-cone)."""
+    wheel_model: str = "cambered"
+    """How a wheel meets the floor: "capsule", the capsule's axis along the axle, both of its ends
+    touching (two contacts per wheel, 3 mm either side of the wheel's centre); "cambered", the same
+    capsule tilted by ``wheel_camber_deg`` about the rolling direction, spinning about its own axis and
+    touching with one end under the wheel's centre (one contact per wheel), with the same mass,
+    centre of mass and inertia (docs/design-choices.md#one-contact-per-wheel)."""
+    wheel_camber_deg: float = 10.0
+    """Tilt of a "cambered" wheel's axle about the rolling direction (deg): its outer end is this
+    much higher (the other end alone touches); unused by "capsule" wheels."""
 
     def __post_init__(self) -> None:
+        if self.wheel_model not in WHEEL_MODELS:
+            raise ValueError(
+                f"wheel_model: must be one of {', '.join(WHEEL_MODELS)}, got {self.wheel_model!r}"
+            )
+        if not 0.5 <= self.wheel_camber_deg <= 20.0:
+            raise ValueError(f"wheel_camber_deg: must be in [0.5, 20], got {self.wheel_camber_deg!r}")
         if self.friction_cone not in ("elliptic", "pyramidal"):
             raise ValueError(f"friction_cone: must be 'elliptic' or 'pyramidal', got {self.friction_cone!r}")
         if self.n_links < 2:
@@ -108,13 +126,16 @@ def build_mjcf(cfg: SnakeModelConfig) -> str:
         out = []
         for side, sign in (("left", 1.0), ("right", -1.0)):
             y = sign * cfg.wheel_track_half_m
-            out.append(
-                f'{indent}<body name="wheel_{i}_{side}" pos="{-axle:.6g} {y:.6g} 0">\n'
-                f'{indent}  <joint name="wheel_{i}_{side}" type="hinge" axis="0 1 0" '
-                f'armature="{cfg.wheel_armature:.6g}"/>\n'
-                f'{indent}  <geom name="wheel_{i}_{side}" class="wheel"/>\n'
-                f"{indent}</body>\n"
-            )
+            out.append(f'{indent}<body name="wheel_{i}_{side}" pos="{-axle:.6g} {y:.6g} 0">\n')
+            if cfg.wheel_model == "capsule":
+                out.append(
+                    f'{indent}  <joint name="wheel_{i}_{side}" type="hinge" axis="0 1 0" '
+                    f'armature="{cfg.wheel_armature:.6g}"/>\n'
+                    f'{indent}  <geom name="wheel_{i}_{side}" class="wheel"/>\n'
+                )
+            else:
+                out.append(_cambered_wheel(cfg, f"wheel_{i}_{side}", sign, indent + "  "))
+            out.append(f"{indent}</body>\n")
         return "".join(out)
 
     # Nested chain: link i+1 hangs off the rear end of link i.
@@ -170,6 +191,43 @@ def build_mjcf(cfg: SnakeModelConfig) -> str:
 {actuators}  </actuator>
 </mujoco>
 """
+
+
+def _cambered_wheel(cfg: SnakeModelConfig, name: str, sign: float, indent: str) -> str:
+    """A "cambered" wheel's hinge, capsule and inertia (inside its body at the wheel's centre).
+
+    The capsule runs from the wheel's centre outward along the tilted axle, so its inner end (the one
+    that touches, a sphere of the wheel's radius) spins about its own centre on the hinge axis: the
+    wheel rolls with the same radius, straight along the link, and the plane-capsule collider still
+    aligns the contact frame with the axle. The body's inertia is the "capsule" wheel's, given
+    explicitly (the geom's own would put the centre of mass 3 mm outward)."""
+    tilt = np.radians(cfg.wheel_camber_deg)
+    axis = np.array([0.0, sign * np.cos(tilt), np.sin(tilt)])
+    end = axis * cfg.wheel_width_m
+    mass, ixx, iyy, izz = _capsule_wheel_inertia(cfg.wheel_radius_m, cfg.wheel_width_m, cfg.wheel_mass_kg)
+    vec = " ".join(f"{v:.17g}" for v in axis)
+    tip = " ".join(f"{v:.17g}" for v in end)
+    return (
+        f'{indent}<inertial pos="0 0 0" mass="{mass:.17g}" diaginertia="{ixx:.17g} {iyy:.17g} {izz:.17g}"/>\n'
+        f'{indent}<joint name="{name}" type="hinge" axis="{vec}" armature="{cfg.wheel_armature:.6g}"/>\n'
+        f'{indent}<geom name="{name}" class="wheel" fromto="0 0 0 {tip}"/>\n'
+    )
+
+
+@functools.cache
+def _capsule_wheel_inertia(radius_m: float, width_m: float, mass_kg: float) -> tuple[float, ...]:
+    """(mass kg, Ixx, Iyy, Izz kg m^2) of a "capsule" wheel about its centre, in its body's axes (the
+    axle is y), as MuJoCo computes them from the geom."""
+    xml = (
+        '<mujoco><worldbody><body><joint type="hinge"/>'
+        f'<geom type="capsule" size="{radius_m:.6g}" mass="{mass_kg:.6g}" '
+        f'fromto="0 {-width_m / 2:.6g} 0 0 {width_m / 2:.6g} 0"/></body></worldbody></mujoco>'
+    )
+    model = mujoco.MjModel.from_xml_string(xml)
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, model.body_iquat[1])
+    full = rot.reshape(3, 3) @ np.diag(model.body_inertia[1]) @ rot.reshape(3, 3).T
+    return float(model.body_mass[1]), float(full[0, 0]), float(full[1, 1]), float(full[2, 2])
 
 
 def body_ids(model: mujoco.MjModel, n_links: int) -> np.ndarray:

@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from learning.config import ConfigError, RunConfig, from_dict
+from learning.config import ConfigError, RunConfig, from_record
 from learning.pose_log import PoseLog, PoseLogError
 from learning.run_folder import EVENTS_FILE, even_indices, read_config, read_events
 from learning.training import BodyPose
@@ -72,7 +72,7 @@ class RunPoses:
             )
         try:
             doc = read_config(self.run_dir)
-            self.cfg: RunConfig = from_dict(RunConfig, doc.get("config", {}))
+            self.cfg: RunConfig = from_record(doc.get("config", {}))
             self.log = PoseLog(self.run_dir)
         except (OSError, ValueError, ConfigError, PoseLogError) as exc:
             raise NoPoseLog(f"run {self.run_id}: its pose log cannot be read ({exc})") from None
