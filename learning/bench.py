@@ -9,6 +9,8 @@
 (c) the full training loop: CPG + muscle law + physics + features + learner + metrics.csv logging
     + the pose log; (c0) the same without the pose log (``pose_log`` off): (c)/(c0) is what the
     pose log costs.
+(a'*), (c*): (a') and (c) with the other wheel model (``system.model.wheel_model``: "capsule", two
+    contacts per wheel, against "cambered", one), so one run compares the two models' costs.
 
 Each is timed ``repeats`` times, interleaved, and the best (least disturbed) time is kept: this
 machine is shared and noisy, and ratios measured in one run are what to compare.
@@ -112,8 +114,13 @@ def run_bench(cfg: RunConfig | None = None, sim_s: float = 20.0, repeats: int = 
         "training": np.inf,
         "training_no_pose": np.inf,
     }
+    best["physics_crawl_other"] = best["training_other"] = np.inf
     no_pose = replace(cfg, pose_log=False)
+    model = cfg.system.model
+    other_wheels = OTHER_WHEELS[model.wheel_model]
+    other = replace(cfg, system=replace(cfg.system, model=replace(model, wheel_model=other_wheels)))
     ctrls = _record_crawl_controls(cfg, sim_s)
+    other_ctrls = _record_crawl_controls(other, sim_s)
     with tempfile.TemporaryDirectory() as runs_dir:
         # Warm-up: compile (or load cached) numba kernels and touch every code path once.
         _time_physics(cfg, 0.2)
@@ -125,8 +132,18 @@ def run_bench(cfg: RunConfig | None = None, sim_s: float = 20.0, repeats: int = 
             best["cpg"] = min(best["cpg"], _time_cpg(cfg, sim_s))
             best["training"] = min(best["training"], time_training(cfg, sim_s, runs_dir))
             best["training_no_pose"] = min(best["training_no_pose"], time_training(no_pose, sim_s, runs_dir))
+            crawl_other = _time_physics_replay(other, other_ctrls)
+            best["physics_crawl_other"] = min(best["physics_crawl_other"], crawl_other)
+            best["training_other"] = min(best["training_other"], time_training(other, sim_s, runs_dir))
     us_per_sim_s = {k: v / sim_s * 1e6 for k, v in best.items()}
     return {
+        "wheel_model": model.wheel_model,
+        "other_wheel_model": other_wheels,
+        "physics_crawl_other_rtf": sim_s / best["physics_crawl_other"],
+        "training_other_rtf": sim_s / best["training_other"],
+        "crawl_physics_speedup_over_other": best["physics_crawl_other"] / best["physics_crawl"],
+        "training_speedup_over_other": best["training_other"] / best["training"],
+        "other_training_over_crawl_physics": best["training_other"] / best["physics_crawl_other"],
         "sim_seconds_per_measurement": sim_s,
         "repeats": repeats,
         "pinned_cpu": cpu,
@@ -144,6 +161,8 @@ def run_bench(cfg: RunConfig | None = None, sim_s: float = 20.0, repeats: int = 
 
 
 CRAWL_LABEL = "(a') physics, crawl replayed"
+OTHER_WHEELS = {"cambered": "capsule", "capsule": "cambered"}
+"""The wheel model (a'*) and (c*) time, for each one (a') and (c) may have."""
 
 
 def format_bench(result: dict) -> str:
@@ -159,8 +178,19 @@ def format_bench(result: dict) -> str:
         f"{'(c) full training loop + logging':<34}{us['training']:>14,.0f}{result['training_rtf']:>13.1f}",
         f"{'(c0) the same, no pose log':<34}{us['training_no_pose']:>14,.0f}"
         f"{result['training_no_pose_log_rtf']:>13.1f}",
+        f"{'(a' + chr(39) + '*) the same, ' + result['other_wheel_model'] + ' wheels':<34}"
+        f"{us['physics_crawl_other']:>14,.0f}{result['physics_crawl_other_rtf']:>13.1f}",
+        f"{'(c*) the same, ' + result['other_wheel_model'] + ' wheels':<34}"
+        f"{us['training_other']:>14,.0f}{result['training_other_rtf']:>13.1f}",
+        f"wheels: {result['wheel_model']} (a', c), {result['other_wheel_model']} (a'*, c*)",
         f"training_over_physics (c)/(a) = {result['training_over_physics']:.3f}",
         f"training_over_crawl_physics (c)/(a') = {result['training_over_crawl_physics']:.3f}",
+        f"the same for {result['other_wheel_model']} wheels (c*)/(a'*) = "
+        f"{result['other_training_over_crawl_physics']:.3f}",
+        f"crawl physics speed-up over {result['other_wheel_model']} wheels (a'*)/(a') = "
+        f"{result['crawl_physics_speedup_over_other']:.3f}",
+        f"training speed-up over {result['other_wheel_model']} wheels (c*)/(c) = "
+        f"{result['training_speedup_over_other']:.3f}",
         f"pose log cost (c)/(c0) - 1 = {100 * result['pose_log_cost']:+.1f} %",
     ]
     return "\n".join(lines)

@@ -2,18 +2,14 @@
 flags. :class:`RunConfig` is one run's whole config (``ExperimentConfig``, its old name, is an alias:
 an *experiment* is now a grid of runs).
 
-There is one validator, :func:`from_dict`. pydantic checks what the dataclasses' annotations say:
-types (no strings or booleans where a number goes, no floats where an integer goes), finite numbers,
-pair lengths, tables where a nested config goes, and unknown keys. The dataclasses keep their own
-invariants (ranges, consistency between fields) in ``__post_init__``, so a config built in code
-is checked too. Every failure becomes one :class:`ConfigError` naming the field, e.g.
-``learner.sigma: out of range: -0.1`` or ``unknown key(s): learner.sigmaa``.
-
-The same fields give the command line's flags (``config_fields``) and the API's new-run body
-(``patch_model``), both in :mod:`learning.config_schema` and importable from here; the field
-docstrings become their help texts. The friction range, which the config, the trainer and the API
-each need, is :data:`Friction`, checked by :func:`check_friction`. A config's plain-data forms are
-:func:`to_dict` (config.json) and :func:`identity_dict` (what an experiment's digest hashes).
+There is one validator, :func:`from_dict`: pydantic checks what the annotations say (types, finite
+numbers, pair lengths, tables where a nested config goes, unknown keys) and the dataclasses'
+``__post_init__`` their invariants, so a config built in code is checked too; every failure is one
+:class:`ConfigError` naming the field (``learner.sigma: out of range: -0.1``). The fields give the
+flags and the API's new-run body (:mod:`learning.config_schema`, importable from here), their
+docstrings the help texts. :data:`Friction` is the one friction range. :func:`to_dict` is
+config.json's form, :func:`identity_dict` what an experiment's digest hashes, :func:`from_record`
+reads a recorded run's config.
 """
 
 from __future__ import annotations
@@ -339,8 +335,7 @@ def identity_dict(cfg: RunConfig) -> dict[str, Any]:
 
 
 RECORDED_BEFORE: dict[tuple[str, ...], Any] = {("system", "model", "wheel_model"): "capsule"}
-"""Fields whose default changed after runs were recorded: a run's config.json that lacks one was made
-with this value (a run folder written before the field existed)."""
+"""Fields a config.json may lack (written before they existed), with the value such a run had."""
 
 
 def from_record(doc: Any) -> RunConfig:

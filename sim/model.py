@@ -12,10 +12,14 @@ Geometry (paper Sec. 2.1, Fig. 1; the sizes are our choice, docs/design-choices.
 * The head is attached to the world by a planar root: slide joints along world x, y and z and a yaw
   hinge about z. Roll and pitch are removed (the narrow wheel track makes a free root rock, and at low
   friction chaotic); the z slide keeps the wheels resting on the floor under gravity.
-* Wheels are short capsules along the axle (see ``wheel_width_m``). Only the wheels collide with
-  the floor. The floor has a higher contact ``priority`` than the wheels,
-  so its friction coefficient alone sets the contact friction (MuJoCo combines equal-priority geoms
-  with max()), and writing ``model.geom_friction[floor, 0]`` takes effect at the next step.
+* Wheels are short capsules along the axle (see ``wheel_width_m``). A "cambered" wheel (the default,
+  ``wheel_model``) is tilted a little about the rolling direction so that one end alone touches: one
+  contact per wheel, 20 in all; a "capsule" wheel lies flat and touches with both ends, 40 in all.
+  Only the wheels collide with the floor. The floor has a higher contact ``priority`` than the
+  wheels, so its friction coefficient alone sets the contact friction (MuJoCo combines
+  equal-priority geoms with max()), and writing ``model.geom_friction[floor, 0]`` takes effect at
+  the next step; ranking the wheels above the floor instead gives each wheel a friction of its own
+  (``model.geom_friction[wheel]``, read at every step).
 """
 
 from __future__ import annotations

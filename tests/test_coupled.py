@@ -57,15 +57,15 @@ def test_symmetric_drive_crawls_forward(system, mu, min_speed):
     assert speed > min_speed
     # Roughly straight: the body does not wander off by more than 20 deg.
     assert abs(headings[-1]) < math.radians(20)
-    # Wheels on the floor: at most sampled instants most of the 40 wheel contacts (2 per capsule
-    # wheel) are present. They come and go together (docs/results.md, known limitations): measured at 53 %
-    # (mu 0.1) to 60 % (mu 1) of instants, none at the others.
+    # Wheels on the floor: at many sampled instants most of the 20 wheel contacts (one per cambered
+    # wheel) are present. They come and go together (docs/results.md, known limitations), and the
+    # camber keeps each wheel's other end off the floor (no instant with more than 20).
     contacts = []
     for _ in range(100):
         system.advance(0.5, 0.5)
         contacts.append(system.data.ncon)
-    assert np.mean(np.array(contacts) >= 20) > 0.3
-    assert max(contacts) <= 40
+    assert np.mean(np.array(contacts) >= 10) > 0.3
+    assert max(contacts) <= 20
 
 
 @pytest.mark.parametrize("mu", [1.0, 0.1])
@@ -125,16 +125,20 @@ def test_bad_friction_is_rejected(system, bad):
         system.set_friction(bad)
 
 
-@pytest.mark.slow  # 25 s at a 0.5 ms step: make test-slow
-def test_timestep_matches_a_fine_reference():
-    """The default 4 ms physics step (CPG at 2 ms) against a 0.5 ms reference (CPG at 0.5 ms).
+@pytest.mark.slow  # 25 s at a 0.5 ms step, per wheel model: make test-slow
+@pytest.mark.parametrize("wheels", ["cambered", "capsule"])
+def test_timestep_matches_a_fine_reference(wheels):
+    """The default 4 ms physics step (CPG at 2 ms) against a 0.5 ms reference (CPG at 0.5 ms), for
+    each wheel model against a fine reference of itself.
 
-    Measured (docs/results.md, 0.25 ms reference over 25 s): speed within 6 %, turn rate within 16 % at both
-    frictions. Chaotic details differ, so the comparison is of rates over 20 s, not of end points.
+    Measured (docs/results.md, 0.25 ms reference over 25 s): speed within 6 %, turn rate within 16 %
+    at both frictions. Chaotic details differ, so the comparison is of rates over 20 s, not of end
+    points.
     """
 
     def rates(timestep, substeps):
-        s = CoupledSystem(CoupledConfig(model=SnakeModelConfig(timestep_s=timestep), cpg_substeps=substeps))
+        model = SnakeModelConfig(timestep_s=timestep, wheel_model=wheels)
+        s = CoupledSystem(CoupledConfig(model=model, cpg_substeps=substeps))
         headings, centroids = crawl(s, 0.6, 0.4, 25.0)
         path = np.linalg.norm(np.diff(centroids[50:], axis=0), axis=1).sum() / 20.0
         return path, (headings[-1] - headings[50]) / 20.0
