@@ -46,3 +46,29 @@ def test_mn_bars_stand_beside_their_links_and_grow_with_activity():
     assert np.all(np.diff(scales[:100, 2]) > 0)  # taller with more activity
     assert np.allclose(scales[100:, 2], scales[100, 2])  # silent side: all at the minimum
     assert colours[99].sum() < colours[0].sum()  # darker with more activity
+
+
+@pytest.mark.parametrize("wheels", ["cambered", "capsule"])
+def test_a_drawn_wheel_lies_along_the_axle_it_spins_about(wheels):
+    """The wheel mesh (a prism about its y axis) is drawn with the body's orientation times
+    ``wheel_mesh_tilts``: its axis is the wheel hinge's at every spin angle (no wobble), both sides."""
+    import mujoco
+
+    from server.viewer.meshes import quat_mul, wheel_mesh_tilts
+    from sim.model import build_mjcf
+
+    cfg = SnakeModelConfig(wheel_model=wheels)
+    model = mujoco.MjModel.from_xml_string(build_mjcf(cfg))
+    data = mujoco.MjData(model)
+    data.qpos[3] = 0.7  # heading
+    tilts = wheel_mesh_tilts(cfg)
+    for k, name in enumerate(["wheel_4_left", "wheel_4_right"]):
+        joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+        for angle in (0.0, 1.0, 2.5):
+            data.qpos[model.jnt_qposadr[joint]] = angle
+            mujoco.mj_kinematics(model, data)
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, quat_mul(data.xquat[body], tilts[8 + k]))
+            mesh_axis = rot.reshape(3, 3)[:, 1]
+            assert abs(abs(np.dot(mesh_axis, data.xaxis[joint])) - 1.0) < 1e-9, (name, angle)

@@ -12,6 +12,7 @@ from server.live.frames import link_centres, make_frame
 from server.live.history import TrailBuffer
 from server.tools.served import listening_addresses
 from server.tools.viewer_probe import ReceiveOnlyViewer, is_link_pose
+from server.viewer.meshes import quat_mul, wheel_mesh_tilts
 from server.viewer.viewer import ViserViewer
 
 
@@ -46,7 +47,9 @@ def test_publishing_real_poses_and_trail(server):
     root = np.asarray(scene.snake_root.position)
     np.testing.assert_allclose(root[:2], centroid, atol=1e-6)
     np.testing.assert_allclose(scene.links.batched_positions + root, pose.positions[:10], atol=1e-6)
-    np.testing.assert_allclose(scene.wheels.batched_wxyzs, pose.wxyzs[10:], atol=1e-6)
+    # Each wheel drawn along the axle it spins about: its body's orientation times its camber.
+    drawn = quat_mul(pose.wxyzs[10:], wheel_mesh_tilts(cfg.system.model))
+    np.testing.assert_allclose(scene.wheels.batched_wxyzs, drawn, atol=1e-6)
     assert scene.bars.batched_positions.shape == (200, 3)
     assert np.all(scene.bars.batched_scales[:, 2] > 0)
     np.testing.assert_allclose(scene.target.position[:2], centroid, atol=1e-6)

@@ -110,6 +110,34 @@ def yaw_wxyz(yaw_rad: float) -> np.ndarray:
     return np.array([math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2)])
 
 
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products ``a b`` of quaternions (w, x, y, z), row by row (arrays (n, 4) or (4,))."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=float), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=float), -1, 0)
+    return np.stack(
+        (
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ),
+        axis=-1,
+    )
+
+
+def wheel_mesh_tilts(model: SnakeModelConfig) -> np.ndarray:
+    """Per wheel (left, right per link, head first), the rotation (w, x, y, z) from its body's frame
+    to its mesh's: identity for "capsule" wheels; for "cambered" ones the camber about the rolling
+    direction, so the drawn wheel lies along the axle it spins about (outer end up on both sides)."""
+    n = 2 * model.n_links
+    if model.wheel_model == "capsule":
+        return np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    half = math.radians(model.wheel_camber_deg) / 2
+    left = [math.cos(half), math.sin(half), 0.0, 0.0]  # +camber about +x lifts the +y end
+    right = [math.cos(half), -math.sin(half), 0.0, 0.0]
+    return np.array([left, right] * model.n_links)
+
+
 def mn_bar_layout(n_segments: int, model: SnakeModelConfig) -> tuple[np.ndarray, np.ndarray]:
     """For each of the 2 n bars (left bars then right bars): its link index and its offset (x, y) in
     that link's frame. Segment k (head first) sits at arc length (k + 0.5) / n of the body."""

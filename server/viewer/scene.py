@@ -26,7 +26,9 @@ from server.viewer.meshes import (
     friction_rgb,
     mn_bar_layout,
     mn_bar_state,
+    quat_mul,
     wheel_mesh,
+    wheel_mesh_tilts,
     yaw_wxyz,
 )
 from sim.model import SnakeModelConfig
@@ -114,6 +116,7 @@ class SnakeScene:
             lod="off",
         )
         verts, faces = wheel_mesh(m.wheel_radius_m, max(2 * m.wheel_width_m, 0.01))
+        self._wheel_tilts = wheel_mesh_tilts(m)
         self.wheels = scene.add_batched_meshes_simple(
             "/snake/wheels",
             verts,
@@ -174,7 +177,7 @@ class SnakeScene:
             self.links.batched_positions = local[:n]
             self.links.batched_wxyzs = wxyz[:n]
             self.wheels.batched_positions = local[n:]
-            self.wheels.batched_wxyzs = wxyz[n:]
+            self.wheels.batched_wxyzs = quat_mul(wxyz[n:], self._wheel_tilts)
             if bars is not None:
                 self.bars.batched_positions, self.bars.batched_wxyzs = bars[0], bars[1]
                 self.bars.batched_scales, self.bars.batched_colors = bars[2], bars[3]
