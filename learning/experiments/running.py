@@ -125,9 +125,15 @@ class ExperimentFolder:
         )
 
 
+def read_experiment_record(folder: str | Path) -> dict[str, Any]:
+    """An experiment folder's experiment.json as written (OSError or ValueError if it is missing or
+    unreadable)."""
+    return json.loads((Path(folder) / EXPERIMENT_FILE).read_text())
+
+
 def read_experiment(folder: str | Path) -> tuple[dict[str, Any], Experiment]:
     """An experiment folder's experiment.json and the experiment it holds (parsed from its file)."""
-    doc = json.loads((Path(folder) / EXPERIMENT_FILE).read_text())
+    doc = read_experiment_record(folder)
     return doc, parse_experiment(tomllib.loads(doc["file"]), doc["file"])
 
 

@@ -23,6 +23,7 @@ from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from learning.config import RunConfig
+from server.live.status import Status
 from server.live.worker import TrainingWorker
 from server.store import runs
 from server.store.experiments import ExperimentProcesses
@@ -53,6 +54,10 @@ class ServerState:
     @property
     def runs_dir(self) -> Path:
         return Path(self.settings.runs_dir)
+
+    def current_status(self) -> Status | None:
+        """The worker's status now (the live run), or None before the worker exists."""
+        return self.worker.status() if self.worker is not None else None
 
 
 def server_state(request: Request) -> ServerState:
@@ -99,7 +104,7 @@ def run_poses(state: ServerState, run_id: str) -> RunPoses:
 
 def is_live(state: ServerState, run_id: str) -> bool:
     """Whether ``run_id`` is the live run and still going."""
-    st = state.worker.status() if state.worker is not None else None
+    st = state.current_status()
     return st is not None and st.run_id == run_id and st.state.is_live
 
 

@@ -58,10 +58,6 @@ class RunRow(BaseModel):
     current: bool = Field(description="whether this is the live run")
 
 
-def _current(state) -> Status | None:
-    return state.worker.status() if state.worker is not None else None
-
-
 @router.post("", dependencies=[TokenChecked], status_code=201)
 async def new_run(body: NewRunRequest, state: State, worker: LiveWorker) -> NewRunReply:  # type: ignore[valid-type]
     """End the current run cleanly (its summary.json is written) and start a new one. Fields not
@@ -79,14 +75,14 @@ async def new_run(body: NewRunRequest, state: State, worker: LiveWorker) -> NewR
 async def list_runs(state: State) -> list[RunRow]:
     """Every run folder, newest first: id, start time, state ("interrupted" for a folder without
     summary.json that is not the live run), sim time so far, seed, duration, files."""
-    rows = await run_in_threadpool(runs.list_runs, state.runs_dir, _current(state))
+    rows = await run_in_threadpool(runs.list_runs, state.runs_dir, state.current_status())
     return [RunRow(**row) for row in rows]
 
 
 @router.get("/{run_id}")
 async def get_run(run_id: str, state: State) -> RunRow:
     """One row of the runs table."""
-    return RunRow(**runs.describe_run(find_run(state, run_id), _current(state)))
+    return RunRow(**runs.describe_run(find_run(state, run_id), state.current_status()))
 
 
 download_router = APIRouter(prefix="/api/runs", tags=["runs"])

@@ -10,7 +10,6 @@ experiment).
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -32,6 +31,7 @@ from learning.experiments import (
     experiment_report,
     find_experiment,
     parse_experiment,
+    read_experiment_record,
     shipped,
     to_toml,
 )
@@ -123,16 +123,11 @@ def _run_states(path: Path, doc: dict[str, Any], alive: bool) -> dict[str, str]:
     return out
 
 
-def _progress(states: dict[str, str]) -> Counter[str]:
-    """How many runs are in each state (0 for a state none is in)."""
-    return Counter(states.values())
-
-
 def describe(path: Path, procs: ExperimentProcesses) -> dict[str, Any]:
     """One row of the experiments list."""
-    doc = json.loads((path / EXPERIMENT_FILE).read_text())
+    doc = read_experiment_record(path)
     alive = procs.alive(path.name)
-    counts = _progress(_run_states(path, doc, alive))
+    counts = Counter(_run_states(path, doc, alive).values())  # 0 for a state none is in
     n = int(doc.get("n_runs", len(doc.get("runs", []))))
     done = counts["finished"] + counts["failed"]
     state = "running" if alive else ("finished" if done == n else "interrupted" if done < n else "finished")
@@ -173,7 +168,7 @@ def list_experiments(runs_dir: Path, procs: ExperimentProcesses) -> list[dict[st
 
 def experiment_detail(path: Path, procs: ExperimentProcesses) -> dict[str, Any]:
     """The experiment's row, its runs (with their state) and its report."""
-    doc = json.loads((path / EXPERIMENT_FILE).read_text())
+    doc = read_experiment_record(path)
     states = _run_states(path, doc, procs.alive(path.name))
     runs = [
         {**run, "state": states[run["run_id"]], "id": f"{path.name}/{run['run_id']}"} for run in doc["runs"]
@@ -232,7 +227,7 @@ def resolve_run(runs_dir: Path, ref: str) -> tuple[Path, dict[str, Any]]:
         experiment_id, _, run_id = ref.partition("/")
         exp = experiment_dir(runs_dir, experiment_id)
         path = run_folders.run_dir(exp / RUNS_SUBDIR, run_id)
-        doc = json.loads((exp / EXPERIMENT_FILE).read_text())
+        doc = read_experiment_record(exp)
         cell = next((r.get("cell") for r in doc.get("runs", []) if r.get("run_id") == run_id), None)
         return path, {"experiment_id": experiment_id, "cell": cell}
     return run_folders.run_dir(runs_dir, ref), {"experiment_id": None, "cell": None}

@@ -33,6 +33,7 @@ def run_long(sample_s: float = 5.0) -> dict:
                 post(base, "/api/speed", {"factor": "max"})
                 samples = []
                 t0 = time.perf_counter()
+                last_running = t0  # perf_counter of the last sample that saw the run going
                 while True:
                     st = status(base)
                     samples.append(
@@ -40,8 +41,12 @@ def run_long(sample_s: float = 5.0) -> dict:
                     )
                     if st["state"] != "running":
                         break
+                    last_running = time.perf_counter()
                     time.sleep(sample_s)
-                frames, max_gap_s = viewer.frames, viewer.max_gap_s(viewer.times[0] if viewer.times else 0.0)
+                # The longest wait between frames while the run was seen going: after it ends the
+                # scene rightly stops changing, and that tail is up to one sample_s sleep long.
+                first = viewer.times[0] if viewer.times else t0
+                frames, max_gap_s = viewer.frames, viewer.max_gap_s(first, until=last_running)
             run_id = st["run_id"]
         finally:
             stop_server(proc, signal.SIGTERM)
