@@ -141,14 +141,25 @@ def kernel_params(cfg: CPGConfig, dt_s: float) -> CPGKernelParams:
 
 @numba.njit(cache=True, nogil=True, fastmath=False)
 def outputs(state: np.ndarray, out: np.ndarray) -> None:
-    """Write every neuron's output u (shape (n_segments, 2, 4)) for ``state`` into ``out``."""
+    """Write every neuron's output u (shape (n_segments, 2, 4)) for ``state`` into ``out``.
+
+    A neuron whose output is 0 whatever exp gives is not sent through exp: its inhibition plus
+    adaptation r = xi- + mu theta is >= 1 (1 - exp(.) <= 1), or xi+ <= Theta with r >= 0 (then
+    exp(.) >= 1). Both tests are exact in floating point, so every output is bit for bit the formula's;
+    about 40 % of the neurons are silent at any time (docs/performance.md#the-cpg-kernel-and-what-is-left).
+    """
     n = state.shape[1]
     for i in range(n):
         for s in range(2):
             for t in range(4):
-                v = 1.0 - np.exp((THRESHOLD[t] - state[0, i, s, t]) * GAIN[t])
-                v -= state[1, i, s, t] + ADAPT_MU[t] * state[2, i, s, t]
-                out[i, s, t] = v if v > 0.0 else 0.0
+                xi_exc = state[0, i, s, t]
+                rest = state[1, i, s, t] + ADAPT_MU[t] * state[2, i, s, t]
+                if rest >= 1.0 or (xi_exc <= THRESHOLD[t] and rest >= 0.0):
+                    out[i, s, t] = 0.0
+                else:
+                    v = 1.0 - np.exp((THRESHOLD[t] - xi_exc) * GAIN[t])
+                    v -= rest
+                    out[i, s, t] = v if v > 0.0 else 0.0
 
 
 @numba.njit(cache=True, nogil=True, fastmath=False)

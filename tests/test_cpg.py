@@ -1,10 +1,12 @@
 """Ekeberg's CPG shows the behaviour of ../shared/notes/ekeberg-cpg.md (time scale 1 in these tests,
 so the numbers compare with Ekeberg's directly)."""
 
+import math
+
 import numpy as np
 import pytest
 
-from sim.cpg import CPG, CPGConfig, window_counts
+from sim.cpg import ADAPT_MU, CPG, GAIN, THRESHOLD, CPGConfig, outputs, window_counts
 
 DT = 0.0005  # s; the reference table was made with 0.5 ms steps
 
@@ -116,3 +118,32 @@ def test_uneven_drive_gives_uneven_output():
 def test_below_threshold_drive_does_not_oscillate():
     mn = record(SINGLE, 0.1, 0.1, warm_s=2.0, rec_s=3.0)[:, 0, :]
     assert np.ptp(mn[:, 0] - mn[:, 1]) < 1e-3
+
+
+def _outputs_by_the_formula(state: np.ndarray) -> np.ndarray:
+    """u = max(0, 1 - exp((Theta - xi+) Gamma) - xi- - mu theta) for every neuron, in plain Python
+    (math.exp is the C library's exp, the one the compiled kernel calls)."""
+    out = np.empty(state.shape[1:])
+    for i, s, t in np.ndindex(*out.shape):
+        v = 1.0 - math.exp((THRESHOLD[t] - state[0, i, s, t]) * GAIN[t])
+        v -= state[1, i, s, t] + ADAPT_MU[t] * state[2, i, s, t]
+        out[i, s, t] = v if v > 0.0 else 0.0
+    return out
+
+
+def test_outputs_are_the_formula_bit_for_bit_silent_neurons_included():
+    # The kernel skips exp for neurons it can prove silent; every output must still be the formula's.
+    cpg = CPG(CPGConfig(), dt_s=0.002)
+    cpg.step(0.5, 0.5, 3000)
+    silent = skipped = 0
+    for k in range(40):
+        cpg.step(0.5, 0.5 + 0.2 * math.sin(k), 7)
+        kernel = np.empty_like(cpg._u)
+        outputs(cpg.state, kernel)
+        expected = _outputs_by_the_formula(cpg.state)
+        assert (kernel.view(np.int64) == expected.view(np.int64)).all()
+        silent += int((expected == 0.0).sum())
+        rest = cpg.state[1] + ADAPT_MU * cpg.state[2]
+        skipped += int(((rest >= 1.0) | ((cpg.state[0] <= THRESHOLD) & (rest >= 0.0))).sum())
+    # The comparison covers both kinds of neuron: many skipped (about 40 %), many computed.
+    assert 0.2 < skipped / (40 * cpg.state[0].size) < 0.8 and skipped <= silent
