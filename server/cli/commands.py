@@ -189,6 +189,40 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0 if result["identical"] else 1
 
 
+def cmd_landscape(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from learning.config import from_record, merge
+    from learning.landscape import Policy, format_landscape, landscape, policy_from_run
+    from learning.run_folder import read_config
+
+    if args.run is not None:
+        _, policy = policy_from_run(args.run, args.at)
+        # The run's config as recorded, with the command line's config flags on top.
+        cfg = from_record(merge(read_config(args.run)["config"], config_overrides(args)))
+        policy = replace(policy, seed=cfg.seed)
+        frictions = args.frictions or [policy.friction]
+    else:
+        if args.at is not None:
+            raise ConfigError("--at: needs --run (the run to read the policy from)")
+        cfg = build_config(args)
+        policy = Policy((args.w1, args.w2, args.w3), cfg.seed)  # --seed: the frozen runs' seed
+        frictions = args.frictions or [1.0]
+    results = []
+    for mu in frictions:
+        try:
+            results.append(
+                landscape(cfg, policy, mu, args.points, args.settle_s, args.seconds, jobs=args.jobs)
+            )
+        except ConfigError as exc:
+            raise ConfigError(f"--frictions: {exc}" if "friction" in str(exc) else str(exc)) from None
+    if args.json:
+        print(json.dumps({"landscapes": results}))
+    else:
+        print("\n\n".join(format_landscape(r) for r in results))
+    return 0
+
+
 def cmd_gait(args: argparse.Namespace) -> int:
     from learning.config import check_friction
     from learning.gait import (

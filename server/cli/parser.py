@@ -11,6 +11,7 @@ from server.cli.commands import (
     cmd_experiment_report,
     cmd_experiment_run,
     cmd_gait,
+    cmd_landscape,
     cmd_replay,
     cmd_reproduce,
     cmd_serve,
@@ -186,6 +187,41 @@ def make_parser() -> argparse.ArgumentParser:
     )
     add_config_flags(p)
     p.set_defaults(func=cmd_gait)
+
+    p = sub.add_parser(
+        "landscape",
+        help="the frozen reward over w3 across the drive band for a policy's steering, and its regret",
+    )
+    p.add_argument(
+        "--frictions",
+        type=float_list,
+        default=None,
+        metavar="MU,MU,...",
+        help="frictions to measure at (default: 1.0, or with --run the friction the run had at --at)",
+    )
+    p.add_argument("--w1", type=finite_float, default=0.0, help="steering weight w1 (without --run)")
+    p.add_argument("--w2", type=finite_float, default=0.0, help="steering weight w2 (without --run)")
+    p.add_argument("--w3", type=finite_float, default=0.0, help="the policy's own w3 (without --run)")
+    p.add_argument(
+        "--run",
+        default=None,
+        metavar="RUN_DIR",
+        help="take the policy, config and seed from this run folder (its weights at --at)",
+    )
+    p.add_argument(
+        "--at",
+        type=finite_float,
+        default=None,
+        metavar="T",
+        help="with --run: the sim time (s) of the policy (default: the run's end)",
+    )
+    p.add_argument("--points", type=int, default=7, help="w3 values across the band, its ends included")
+    p.add_argument("--seconds", type=finite_float, default=300.0, help="averaged per frozen run (sim s)")
+    p.add_argument("--settle-s", type=finite_float, default=50.0, help="left out at the start (sim s)")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    p.add_argument("--json", action="store_true", help='one JSON object {"landscapes": [...]}')
+    add_config_flags(p)
+    p.set_defaults(func=cmd_landscape)
 
     p = sub.add_parser("serve", help="the live dashboard (FastAPI + viser) with a training run")
     p.add_argument(

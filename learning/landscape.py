@@ -1,0 +1,173 @@
+"""``snakecpg landscape``: the reward landscape over the common drive w3, and a policy's regret.
+
+For a policy (w1, w2, w3) at friction mu:
+
+* **the landscape** is the frozen mean reward eq. (9) at each w3 of a grid over the whole drive band
+  (``learner.drive_min - drive_offset`` to ``drive_max - drive_offset``, both ends included), the
+  policy's steering gains w1, w2 kept. *Frozen* is :func:`learning.experiments.evaluate_policy`:
+  learning off, the exploration noise on, an aligned start, ``settle_s + seconds`` simulated s, the
+  mean over t > ``settle_s``, the policy's seed;
+* **best in band** is the landscape's largest mean reward, and the w3 that earned it;
+* **regret** is best in band minus the policy's own frozen mean reward (its own w3), per control
+  step. It can be slightly negative where the policy's w3 lies between grid points and earns more
+  than either.
+
+The policy can be given by its weights or taken from a run folder at a time (its metrics.csv
+weights then, its config and seed; the friction it ran at then unless one is given).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learning.config import ConfigError, RunConfig, check_friction, from_record
+from learning.pool import map_jobs
+from learning.run_folder import read_config, read_metrics
+
+DEFAULT_POINTS = 7
+"""w3 values in the grid by default (the band's ends included)."""
+DEFAULT_SETTLE_S = 50.0
+"""Simulated seconds left out at the start of each frozen run by default."""
+DEFAULT_SECONDS = 300.0
+"""Simulated seconds averaged in each frozen run by default (so each lasts 350 s)."""
+
+
+@dataclass(frozen=True)
+class Policy:
+    """An actor to evaluate: its weights (w1, w2, w3), the seed of its noise, where it came from."""
+
+    weights: tuple[float, float, float]
+    """Actor weights (w1, w2, w3) of eqs. (11)-(12)."""
+    seed: int
+    """Seed of the frozen runs (the run's seed, for a policy taken from a run)."""
+    friction: float | None = None
+    """The friction its run had at ``t_s`` (None for a policy given by its weights)."""
+    t_s: float | None = None
+    """The sim time (s) of the metrics row it was read from (None for one given by its weights)."""
+    run_dir: str | None = None
+    """The run folder it was read from, if any."""
+
+
+def w3_band(cfg: RunConfig) -> tuple[float, float]:
+    """The band of w3: the drive band [drive_min, drive_max] less ``drive_offset`` (eqs. 11-12)."""
+    lr = cfg.learner
+    return lr.drive_min - lr.drive_offset, lr.drive_max - lr.drive_offset
+
+
+def w3_grid(cfg: RunConfig, points: int = DEFAULT_POINTS) -> list[float]:
+    """``points`` evenly spaced w3 values over :func:`w3_band`, both ends included."""
+    if points < 2:
+        raise ConfigError(f"points: must be >= 2 (the band's two ends), got {points}")
+    lo, hi = w3_band(cfg)
+    return [float(w) for w in np.linspace(lo, hi, points)]
+
+
+def policy_from_run(run_dir: str | Path, at_s: float | None = None) -> tuple[RunConfig, Policy]:
+    """The config of the run in ``run_dir`` and its policy at sim time ``at_s`` (the last metrics row
+    at or before it; the last row of all when None). ConfigError if the folder has no such row."""
+    run_dir = Path(run_dir)
+    try:
+        doc = read_config(run_dir)
+        metrics = read_metrics(run_dir)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{run_dir}: not a readable run folder ({exc})") from None
+    t = metrics["t_s"]
+    if len(t) == 0:
+        raise ConfigError(f"{run_dir}: metrics.csv has no rows yet")
+    if at_s is None:
+        i = len(t) - 1
+    else:
+        if not math.isfinite(at_s):
+            raise ConfigError(f"--at: must be finite, got {at_s}")
+        i = bisect.bisect_right(t.tolist(), at_s + 1e-9) - 1
+        if i < 0:
+            raise ConfigError(f"--at {at_s:g}: the run's first row is at {t[0]:g} s")
+    cfg = from_record(doc["config"])
+    weights = (float(metrics["w1"][i]), float(metrics["w2"][i]), float(metrics["w3"][i]))
+    policy = Policy(weights, cfg.seed, float(metrics["friction"][i]), float(t[i]), str(run_dir))
+    return cfg, policy
+
+
+def _evaluate(task: tuple) -> dict[str, float]:
+    from learning.experiments.reproduction import evaluate_policy
+
+    return evaluate_policy(*task)
+
+
+def landscape(
+    base: RunConfig,
+    policy: Policy,
+    friction: float,
+    points: int = DEFAULT_POINTS,
+    settle_s: float = DEFAULT_SETTLE_S,
+    seconds: float = DEFAULT_SECONDS,
+    jobs: int = 2,
+) -> dict[str, Any]:
+    """The landscape over w3 for ``policy``'s steering gains at ``friction``, its best in band, the
+    policy's own frozen reward and its regret (the module's docstring defines each)."""
+    check_friction(friction)
+    if not (settle_s >= 0 and seconds > 0 and math.isfinite(settle_s + seconds)):
+        raise ConfigError(f"settle_s >= 0 and seconds > 0 must be finite, got {settle_s}, {seconds}")
+    w1, w2, own_w3 = policy.weights
+    grid = w3_grid(base, points)
+    tasks = [(base, [w1, w2, w3], friction, policy.seed, settle_s, seconds) for w3 in grid]
+    tasks.append((base, [w1, w2, own_w3], friction, policy.seed, settle_s, seconds))
+    results = map_jobs(_evaluate, tasks, jobs)
+    rows = [
+        {"w3": w3, "mean_reward": r["mean_reward"], "heading_error_deg": r["heading_error_deg"]}
+        for w3, r in zip(grid, results[:-1], strict=True)
+    ]
+    best = max(rows, key=lambda row: row["mean_reward"])
+    own = results[-1]
+    return {
+        "friction": friction,
+        "seed": policy.seed,
+        "weights": list(policy.weights),
+        "from_run": policy.run_dir,
+        "at_s": policy.t_s,
+        "run_friction": policy.friction,
+        "settle_s": settle_s,
+        "seconds": seconds,
+        "w3_band": list(w3_band(base)),
+        "rows": rows,
+        "best_w3": best["w3"],
+        "best_in_band": best["mean_reward"],
+        "own_reward": own["mean_reward"],
+        "own_heading_error_deg": own["heading_error_deg"],
+        "regret": best["mean_reward"] - own["mean_reward"],
+    }
+
+
+def format_landscape(result: dict[str, Any]) -> str:
+    """A table of :func:`landscape`'s result."""
+    w = result["weights"]
+    source = (
+        f"run {result['from_run']} at {result['at_s']:g} s (friction {result['run_friction']:g} then)"
+        if result["from_run"]
+        else "weights given"
+    )
+    lines = [
+        f"Landscape over w3 at friction {result['friction']:g}, seed {result['seed']}: frozen runs "
+        f"(learning off, noise on, aligned start), mean reward over {result['seconds']:g} s after "
+        f"{result['settle_s']:g} s",
+        f"policy w = ({w[0]:+.4f}, {w[1]:+.4f}, {w[2]:+.4f}), {source}",
+        f"{'w3':>8} {'mean reward':>12} {'|err| deg':>10}",
+    ]
+    for row in result["rows"]:
+        mark = "  <- best in band" if row["w3"] == result["best_w3"] else ""
+        lines.append(
+            f"{row['w3']:>+8.4f} {row['mean_reward']:>+12.4f} {row['heading_error_deg']:>10.1f}{mark}"
+        )
+    lines += [
+        f"{'own':>8} {result['own_reward']:>+12.4f} {result['own_heading_error_deg']:>10.1f}"
+        f"  (w3 = {w[2]:+.4f})",
+        f"best in band {result['best_in_band']:+.4f} at w3 = {result['best_w3']:+.4f}; "
+        f"regret {result['regret']:+.4f} per control step",
+    ]
+    return "\n".join(lines)

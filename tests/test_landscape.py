@@ -1,0 +1,70 @@
+"""``snakecpg landscape``: the frozen reward over w3 across the drive band, best in band and regret
+(short frozen runs here; the command's defaults are 7 points of 350 s)."""
+
+import json
+
+import pytest
+
+from learning.config import ConfigError, RunConfig
+from learning.landscape import Policy, landscape, policy_from_run, w3_band, w3_grid
+from learning.training import train
+
+SHORT = {"points": 3, "settle_s": 5.0, "seconds": 20.0, "jobs": 1}
+
+
+def test_the_grid_spans_the_whole_drive_band_ends_included():
+    cfg = RunConfig()
+    lo, hi = w3_band(cfg)
+    assert (lo, hi) == pytest.approx((cfg.learner.drive_min - 0.5, cfg.learner.drive_max - 0.5))
+    grid = w3_grid(cfg, 7)
+    assert len(grid) == 7 and grid[0] == pytest.approx(lo) and grid[-1] == pytest.approx(hi)
+    assert all(b > a for a, b in zip(grid, grid[1:], strict=False))
+    with pytest.raises(ConfigError, match="points"):
+        w3_grid(cfg, 1)
+
+
+def test_at_friction_1_the_top_of_the_band_pays_and_regret_is_measured_against_it():
+    # Measured closed loop (docs/results.md): at friction 1 the reward rises with w3 to the band's top
+    # (+0.92 at +0.15 against +0.68 at 0 over 300 s; the bottom crawls slowly, about -0.3 to 0).
+    result = landscape(RunConfig(), Policy((-0.01, 0.01, 0.0), seed=1), 1.0, **SHORT)
+    rewards = [row["mean_reward"] for row in result["rows"]]
+    assert [row["w3"] for row in result["rows"]] == pytest.approx([-0.15, 0.0, 0.15])
+    assert rewards[2] > rewards[1] + 0.1 > rewards[0] + 0.2
+    assert result["best_w3"] == pytest.approx(0.15) and result["best_in_band"] == max(rewards)
+    # The policy's own w3 is a grid point here: its frozen run is that row's, bit for bit (same seed).
+    assert result["own_reward"] == rewards[1]
+    assert result["regret"] == pytest.approx(rewards[2] - rewards[1]) and result["regret"] > 0.1
+
+
+def test_a_runs_policy_is_its_weights_friction_and_seed_at_a_time(tmp_path):
+    cfg = RunConfig(duration_s=3.0, seed=4, friction_schedule=((0.0, 1.0), (1.5, 0.1)))
+    trainer, _ = train(cfg, runs_dir=tmp_path, plots=False)
+    run_cfg, policy = policy_from_run(trainer.run_dir, 1.0)
+    assert run_cfg.seed == policy.seed == 4 and policy.t_s == pytest.approx(1.0)
+    assert policy.friction == 1.0
+    _, last = policy_from_run(trainer.run_dir)
+    assert last.t_s == pytest.approx(3.0) and last.friction == 0.1
+    assert last.weights == pytest.approx(tuple(trainer.agent.weights), abs=1e-12)
+    with pytest.raises(ConfigError, match="first row"):
+        policy_from_run(trainer.run_dir, 0.0)
+    with pytest.raises(ConfigError, match="not a readable run folder"):
+        policy_from_run(tmp_path / "nothing-here")
+
+
+def test_the_command_answers_in_json_and_refuses_bad_input_clearly(tmp_path, snakecpg):
+    cfg = RunConfig(duration_s=2.0, seed=3)
+    trainer, _ = train(cfg, runs_dir=tmp_path, plots=False)
+    short = ["--points", "2", "--settle-s", "1", "--seconds", "2", "--jobs", "1"]
+    out = snakecpg("landscape", "--run", str(trainer.run_dir), "--at", "1", *short, "--json")
+    assert out.returncode == 0, out.stderr
+    (result,) = json.loads(out.stdout)["landscapes"]
+    assert result["seed"] == 3 and result["friction"] == 1.0 and result["at_s"] == pytest.approx(1.0)
+    assert len(result["rows"]) == 2 and result["regret"] == pytest.approx(
+        result["best_in_band"] - result["own_reward"]
+    )
+    out = snakecpg("landscape", "--at", "5", *short)
+    assert out.returncode == 2 and "--at: needs --run" in out.stderr
+    out = snakecpg("landscape", "--frictions", "0", *short)
+    assert out.returncode == 2 and "--frictions" in out.stderr
+    out = snakecpg("landscape", "--points", "1", "--frictions", "1")
+    assert out.returncode == 2 and "points" in out.stderr
