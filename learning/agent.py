@@ -79,6 +79,20 @@ class LearnerConfig:
     common drive is shifted into the band; True gives w3 the common noise's gradient then too and
     projects w3 onto the band, less ``drive_offset``, after each eq. (8) step
     (docs/design-choices.md#common-drive-projection)."""
+    drive_rule: str = "paired"
+    """How w3, the common drive, learns: "paired" holds w3 a little above, then below, its value
+    and moves it along the slope of the mean rewards, the steering gains keeping eq. (8); "paper" is
+    eq. (8) for w3 too, with w3's eligibility trace (the learner before the choice, its runs
+    byte-identical) (docs/design-choices.md#paired-perturbation-of-w3)."""
+    drive_dither: float = 0.02
+    """"paired": the half-amplitude (drive units) w3 is held above, then below, its value."""
+    drive_block_s: float = 15.0
+    """"paired": how long (s) each half of a pair holds w3 + or - ``drive_dither``."""
+    drive_settle_s: float = 6.0
+    """"paired": the start of each half (s) left out of its mean reward, while the crawl answers."""
+    drive_rate: float = 0.006
+    """"paired": w3 moves by this times the slope estimate (reward per step per unit of w3) after
+    each pair, then is kept in the band less ``drive_offset``."""
     torque_cost: float = 0.25
     """Weight c of sum tau^2 in reward eq. (9) (N^-2 m^-2 per m/s); 0.25 is the paper's weight 1
     with torques in units of 2 N m (docs/design-choices.md#energy-weight)."""
@@ -117,16 +131,25 @@ class LearnerConfig:
             "actor_bias_delta_baseline_steps": self.actor_bias_delta_baseline_steps in (None, 0)
             or self.actor_bias_delta_baseline_steps >= 1,
             "torque_cost": self.torque_cost >= 0,
+            "drive_dither": self.drive_dither > 0,
+            "drive_block_s": self.drive_block_s > 0,
+            "drive_settle_s": 0 <= self.drive_settle_s < self.drive_block_s,
+            "drive_rate": self.drive_rate >= 0,
         }
         for name, ok in checks.items():
             value = getattr(self, name)
             if not (ok and (value is None or math.isfinite(value))):
                 raise ValueError(f"{name}: out of range: {value!r}")
+        if self.drive_rule not in DRIVE_RULES:
+            raise ValueError(f"drive_rule: must be one of {', '.join(DRIVE_RULES)}, got {self.drive_rule!r}")
         if not (isinstance(self.s1_average_steps, int) and self.s1_average_steps >= 1):
             raise ValueError(f"s1_average_steps: must be an integer >= 1, got {self.s1_average_steps!r}")
         if len(self.initial_weights) != 3 or not all(math.isfinite(w) for w in self.initial_weights):
             raise ValueError(f"initial_weights: must be three finite numbers, got {self.initial_weights!r}")
 
+
+DRIVE_RULES = ("paper", "paired")
+"""The values of ``LearnerConfig.drive_rule``."""
 
 DRIVE_FLOOR = 0.2
 """Below this drive the CPG falls silent: the noisy drive is clipped to [DRIVE_FLOOR, DRIVE_CEILING]."""
@@ -152,7 +175,8 @@ def bound_drive(mean_l: float, mean_r: float, lo: float, hi: float) -> tuple[flo
 class ActorCritic:
     """Critic V(s) = w_v . phi(s) and Gaussian actor with mean eqs. (11)-(12)."""
 
-    def __init__(self, cfg: LearnerConfig, rng: np.random.Generator) -> None:
+    def __init__(self, cfg: LearnerConfig, rng: np.random.Generator, dt_s: float = 0.1) -> None:
+        """``dt_s``: the control interval (s), which the "paired" drive rule times its blocks by."""
         self.cfg = cfg
         self.rng = rng
         self.basis = GaussianGridBasis(cfg.critic)
@@ -180,6 +204,9 @@ class ActorCritic:
         self._s1_sin = np.zeros(cfg.s1_average_steps)
         self._s1_cos = np.zeros(cfg.s1_average_steps)
         self._s1_seen = 0
+        self._paired = cfg.drive_rule == "paired"
+        if self._paired:
+            self._pair = PairedDrive(cfg, dt_s)
 
     # Policy -----------------------------------------------------------------
     def policy_input(self, s1_rad: float) -> float:
@@ -203,6 +230,8 @@ class ActorCritic:
         """Eqs. (11)-(12): (u-bar_LN, u-bar_RN) for heading error s1 (rad)."""
         w1, w2, w3 = self.weights
         x = self.policy_input(s1_rad)
+        if self._paired:
+            w3 += self._pair.dither
         base = w3 + self.cfg.drive_offset
         return w1 * x + base, w2 * x + base
 
@@ -291,9 +320,58 @@ class ActorCritic:
         if cfg.learning:
             self.critic_weights += cfg.critic_lr * delta * self.critic_trace  # eq. (5)
             if actor_active:
+                w3 = self.weights[2]
                 self.weights += self._actor_lr * actor_delta * self.actor_trace  # eq. (8)
+                if self._paired:
+                    self.weights[2] = self._pair.learn(w3, reward)
                 if cfg.steering_gain_max:
                     self._bound_steering_gain()
                 if cfg.common_drive_projection:
                     self.weights[2] = min(max(self.weights[2], self._w3_band[0]), self._w3_band[1])
         return delta
+
+
+class PairedDrive:
+    """w3 by paired perturbation (``drive_rule = "paired"``): w3 is held ``drive_dither`` above its
+    value for ``drive_block_s``, then as far below (the order alternates from pair to pair, so a
+    steady drift of the reward cancels over two pairs); each half's mean reward, its first
+    ``drive_settle_s`` left out, gives the slope estimate g = (R+ - R-) / (2 dither) (reward per step
+    per unit of w3), and w3 moves by ``drive_rate`` g, kept in the band [drive_min, drive_max] less
+    ``drive_offset``. A sustained step of the drive is what the crawl answers, seconds later; a fresh
+    draw each step mostly is not (docs/design-choices.md#paired-perturbation-of-w3)."""
+
+    def __init__(self, cfg: LearnerConfig, dt_s: float) -> None:
+        self.cfg = cfg
+        self.block_steps = max(1, round(cfg.drive_block_s / dt_s))
+        self.settle_steps = round(cfg.drive_settle_s / dt_s)
+        self.band = (cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset)
+        self.dither = 0.0
+        """What is added to w3 in the policy's mean now (0 until the actor starts)."""
+        self.pairs = 0
+        """Pairs completed (each one moved w3)."""
+        self.last_slope = 0.0
+        """The last pair's slope estimate (reward per step per unit of w3)."""
+        self._step = 0
+        self._sums = [0.0, 0.0]
+        self._counts = [0, 0]
+        self._signs = (1.0, -1.0)
+
+    def learn(self, w3: float, reward: float) -> float:
+        """Take this step's reward (earned with the dither in place) and return w3 after it."""
+        half, k = divmod(self._step, self.block_steps)
+        half %= 2
+        if k >= self.settle_steps:
+            self._sums[half] += reward
+            self._counts[half] += 1
+        self._step += 1
+        if self._step % self.block_steps == 0 and half == 1:
+            means = [total / max(n, 1) for total, n in zip(self._sums, self._counts, strict=True)]
+            plus, minus = (means[0], means[1]) if self._signs[0] > 0 else (means[1], means[0])
+            self.last_slope = (plus - minus) / (2.0 * self.cfg.drive_dither)
+            w3 = min(max(w3 + self.cfg.drive_rate * self.last_slope, self.band[0]), self.band[1])
+            self.pairs += 1
+            self._sums, self._counts = [0.0, 0.0], [0, 0]
+            self._signs = (-self._signs[0], -self._signs[1])
+        half = (self._step // self.block_steps) % 2
+        self.dither = self._signs[half] * self.cfg.drive_dither
+        return w3

@@ -309,6 +309,11 @@ _INERT_LEARNER_FIELDS: dict[str, Callable[[dict[str, Any]], bool]] = {
     ),
     # the steering gain's bound while there is none
     "steering_gain_max": lambda le: le["steering_gain_max"] == 0,
+    # w3 by eq. (8), the paper's rule, and the paired rule's settings while it is not used
+    **{
+        name: (lambda le: le["drive_rule"] == "paper")
+        for name in ("drive_rule", "drive_dither", "drive_block_s", "drive_settle_s", "drive_rate")
+    },
 }
 """Learner fields added after runs existed, each with the test for its inert value (read on the
 untouched config, so one field's test may read another that is left out too)."""
@@ -334,7 +339,10 @@ def identity_dict(cfg: RunConfig) -> dict[str, Any]:
     return doc
 
 
-RECORDED_BEFORE: dict[tuple[str, ...], Any] = {("system", "model", "wheel_model"): "capsule"}
+RECORDED_BEFORE: dict[tuple[str, ...], Any] = {
+    ("system", "model", "wheel_model"): "capsule",
+    ("learner", "drive_rule"): "paper",
+}
 """Fields a config.json may lack (written before they existed), with the value such a run had."""
 
 

@@ -95,7 +95,7 @@ class Trainer:
         self.plots = plots
         self.rng = np.random.default_rng(cfg.seed)
         self.system = CoupledSystem(cfg.system)
-        self.agent = ActorCritic(cfg.learner, self.rng)
+        self.agent = ActorCritic(cfg.learner, self.rng, dt_s=cfg.system.control_interval_s)
         self.dt_s = cfg.system.control_interval_s
         self.n_steps_total = int(round(cfg.duration_s / self.dt_s))
         self.step_index = 0

@@ -1,5 +1,6 @@
 """The actor-critic: bounded drive, policy gradient, critic TD(lambda)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -53,7 +54,9 @@ def log_density(agent: ActorCritic, features, u, weights):
 def test_actor_eligibility_is_the_log_likelihood_gradient(weights, s1_deg, seed):
     """Eq. (6): inside the drive band the trace increment equals d ln pi / dw (finite differences),
     for any weights and heading error (inside the s1 saturation) that keep the mean in the band."""
-    cfg = LearnerConfig(gamma=0.0, lam=0.0, critic_lr=0.0, actor_lr=0.0, actor_bias_lr=0.0)
+    cfg = LearnerConfig(
+        drive_rule="paper", gamma=0.0, lam=0.0, critic_lr=0.0, actor_lr=0.0, actor_bias_lr=0.0
+    )
     agent = ActorCritic(cfg, np.random.default_rng(seed))
     agent.weights[:] = weights
     features = np.array([math.radians(s1_deg), 1.0, 10.0, 10.0])
@@ -158,6 +161,7 @@ def _constant_delta_weights(baseline_steps: float, n: int = 2000) -> np.ndarray:
     """Actor weights after n steps whose TD error is a constant 1 (a critic that never learns and
     a reward of 1 every step): any movement is the noise's random walk scaled by delta."""
     cfg = LearnerConfig(
+        drive_rule="paper",  # eq. (8) for w3 as well
         critic_lr=0.0,
         actor_lr=1e-6,
         actor_bias_lr=1e-6,
@@ -187,6 +191,7 @@ def test_delta_baseline_is_the_previous_running_mean():
     """The actor's delta is delta minus the running mean *before* this step (so independent of this
     step's noise); the critic's update uses delta itself."""
     cfg = LearnerConfig(
+        drive_rule="paper",
         critic_lr=0.0,
         actor_lr=1.0,
         actor_bias_lr=1.0,
@@ -224,14 +229,18 @@ def test_w3s_own_baseline_changes_only_w3_and_none_for_both_is_the_papers_rule_b
     sharing it (None, the default); an own baseline changes only w3."""
     base = {"critic_lr": 0.01, "actor_lr": 1e-7, "actor_bias_lr": 1e-7, "steering_gain_max": 0.0}
     off = _weights_after(
-        LearnerConfig(**base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=0.0)
+        LearnerConfig(
+            drive_rule="paper", **base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=0.0
+        )
     )
     off_shared = _weights_after(
-        LearnerConfig(**base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=None)
+        LearnerConfig(
+            drive_rule="paper", **base, actor_delta_baseline_steps=0.0, actor_bias_delta_baseline_steps=None
+        )
     )
     assert off.tobytes() == off_shared.tobytes()
-    shared = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=None))
-    own = _weights_after(LearnerConfig(**base, actor_bias_delta_baseline_steps=200.0))
+    shared = _weights_after(LearnerConfig(drive_rule="paper", **base, actor_bias_delta_baseline_steps=None))
+    own = _weights_after(LearnerConfig(drive_rule="paper", **base, actor_bias_delta_baseline_steps=200.0))
     assert own[:2].tobytes() == shared[:2].tobytes() and own[2] != shared[2]
 
 
@@ -239,6 +248,7 @@ def _w3_path(projection: bool, w3_start: float, reward_sign: float, n: int = 500
     """w3 over n steps from ``w3_start``, with a reward that pays a lower (reward_sign -1) or a
     higher (+1) common drive at once, and the critic off."""
     cfg = LearnerConfig(
+        drive_rule="paper",  # eq. (8) for w3
         critic_lr=0.0,
         actor_lr=0.0,
         actor_bias_lr=3e-5,
@@ -261,7 +271,7 @@ def test_w3_is_projected_onto_the_band_and_comes_back_from_its_edge():
     """With the projection (opt-in) w3 never leaves [drive_min, drive_max] - drive_offset, pushed
     outward it sits at the edge, and when the floor then pays a lower drive it comes back down; the
     exact zero gradient (False, the default) leaves a w3 past the edge there for good."""
-    cfg = LearnerConfig()
+    cfg = LearnerConfig(drive_rule="paper")
     lo, hi = cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset
     up = _w3_path(True, 0.0, +1.0)
     assert up.max() <= hi and up.min() >= lo
@@ -277,7 +287,11 @@ def _delayed_pay_w3(seed: int, bias_steps: float | None, n: int = 20000) -> floa
     (a higher drive pays 0.1-3 s later, as the speed on a slippery floor does) and the critic is
     off (V = 0, so delta = r): the true gradient on w3 is positive."""
     cfg = LearnerConfig(
-        critic_lr=0.0, actor_lr=0.0, actor_bias_lr=1e-8, actor_bias_delta_baseline_steps=bias_steps
+        drive_rule="paper",  # eq. (8) for w3
+        critic_lr=0.0,
+        actor_lr=0.0,
+        actor_bias_lr=1e-8,
+        actor_bias_delta_baseline_steps=bias_steps,
     )
     agent = ActorCritic(cfg, np.random.default_rng(seed))
     s = np.array([0.0, 1.0, 10.0, 10.0])
@@ -483,3 +497,73 @@ def test_a_critic_with_the_speed_basis_tells_fast_from_slow_states():
     on, off = values(7), values(0)
     assert on[0.3] - on[-0.1] > 15.0  # the true values differ by 0.4 / (1 - gamma) = 20 (measured 19.3)
     assert abs(off[0.3] - off[-0.1]) < 2.0  # measured 0.64: one value for both, drifting between them
+
+
+# --- w3 by paired perturbation (learner.drive_rule = "paired") -------------------------------------
+def _paired_climb(peak: float, steps: int, w3: float = 0.0, noise: float = 0.2, drift: float = 0.0):
+    """PairedDrive on a made-up landscape r(w3) = -(w3 - peak)^2 (reward per step), plus white noise
+    and a steady drift in time; returns w3 after ``steps`` control steps and the slopes it saw."""
+    from learning.agent import PairedDrive
+
+    cfg = LearnerConfig(drive_rule="paired")
+    pd = PairedDrive(cfg, dt_s=0.1)
+    rng = np.random.default_rng(0)
+    for k in range(steps):
+        effective = w3 + pd.dither
+        reward = -10.0 * (effective - peak) ** 2 + noise * rng.standard_normal() + drift * k
+        w3 = pd.learn(w3, reward)
+    return w3, pd
+
+
+def test_paired_drive_climbs_to_an_inside_optimum_and_to_the_bands_edge():
+    # 6000 steps = 600 s = 20 pairs of 2 x 15 s.
+    w3, pd = _paired_climb(peak=0.06, steps=6000)
+    assert pd.pairs == 20 and w3 == pytest.approx(0.06, abs=0.02)
+    w3, _ = _paired_climb(peak=-0.08, steps=6000, w3=0.1)
+    assert w3 == pytest.approx(-0.08, abs=0.02)
+    w3, _ = _paired_climb(peak=0.5, steps=6000)  # beyond the band: w3 ends at its top, not past it
+    assert w3 == pytest.approx(0.15, abs=1e-12)
+
+
+def test_paired_drive_is_not_fooled_by_a_reward_that_drifts():
+    # The reward rises steadily by 1 per 1000 s (far more than the slope over +-0.02 of w3 earns in
+    # one pair); on a flat landscape the alternating order cancels it.
+    w3, _ = _paired_climb(peak=0.0, steps=12000, noise=0.0, drift=1e-4)
+    assert abs(w3) < 0.01  # in one order only, each pair would read -0.375 and w3 end near -0.09
+
+
+def test_the_paired_rule_dithers_only_while_learning_and_keeps_the_papers_rule_otherwise():
+    features = np.array([0.1, 0.5, 10.0, 10.0, 0.0])
+    frozen = ActorCritic(LearnerConfig(drive_rule="paired", learning=False), np.random.default_rng(0))
+    paper = ActorCritic(LearnerConfig(learning=False), np.random.default_rng(0))
+    for _ in range(400):
+        a, b = frozen.act(features), paper.act(features)
+        assert a == b  # no dither when frozen: the same drives, draw for draw
+        frozen.learn(0.5, features)
+        paper.learn(0.5, features)
+    learning = ActorCritic(LearnerConfig(drive_rule="paired"), np.random.default_rng(0))
+    means = []
+    for _ in range(400):
+        learning.act(features)
+        means.append(learning.mean_drive(0.0)[0])
+        learning.learn(0.5, features, actor_active=True)
+    # Held 0.02 above for 15 s (150 steps), then below: the mean drive steps by 2 x dither.
+    assert max(means) - min(means) == pytest.approx(0.04, abs=1e-3)
+
+
+def test_on_the_real_plant_the_paired_rule_climbs_where_the_floor_pays():
+    """Friction 1, aligned start, 200 s: the reward rises with w3 to the band's top there
+    (``snakecpg landscape``: +0.69 at w3 = 0, +0.92 at +0.15), and the paired rule takes w3 a third
+    of the way up or more in 200 s; eq. (8) for w3 (the paper's rule) leaves it within +-0.03 of 0."""
+    from learning.config import RunConfig
+    from learning.training import train
+
+    def final_w3(rule: str) -> float:
+        cfg = RunConfig(duration_s=200.0, seed=0, friction_schedule=((0.0, 1.0),))
+        cfg = dataclasses.replace(cfg, learner=dataclasses.replace(cfg.learner, drive_rule=rule))
+        trainer, summary = train(cfg, runs_dir=None, plots=False)
+        assert summary["state"] == "finished"
+        return float(trainer.agent.weights[2])
+
+    assert final_w3("paired") > 0.05
+    assert abs(final_w3("paper")) < 0.03

@@ -350,11 +350,12 @@ def test_files_invalid_toml_or_missing_are_rejected(tmp_path):
 
 # ---------------------------------------------------------------------- the shipped experiments
 def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
-    """The five shipped experiments load, have the run counts their descriptions give, are found by
+    """The six shipped experiments load, have the run counts their descriptions give, are found by
     name, and ``snakecpg experiment list`` prints each with its count."""
     expected = {
         "aligned-hold": 15,
         "friction-walk": 5,
+        "learners-paper": 20,
         "paper-10-seeds": 10,
         "steering-grid": 60,
         "sweep-45": 40,
