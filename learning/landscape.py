@@ -19,6 +19,8 @@ weights then, its config and seed; the friction it ran at then unless one is giv
 from __future__ import annotations
 
 import bisect
+import functools
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +36,8 @@ DEFAULT_POINTS = 7
 """w3 values in the grid by default (the band's ends included)."""
 DEFAULT_SETTLE_S = 50.0
 """Simulated seconds left out at the start of each frozen run by default."""
+REGRET_SMALL = 0.05
+"""A regret at most this (reward per control step) counts as small (docs/results.md#the-drives-regret)."""
 DEFAULT_SECONDS = 300.0
 """Simulated seconds averaged in each frozen run by default (so each lasts 350 s)."""
 
@@ -171,3 +175,72 @@ def format_landscape(result: dict[str, Any]) -> str:
         f"regret {result['regret']:+.4f} per control step",
     ]
     return "\n".join(lines)
+
+
+def format_regrets(results: list[dict[str, Any]]) -> str:
+    """One line per landscape of ``results``: the policy, its best in band and its regret, then how
+    many regrets are at most 0.05 per control step."""
+    lines = [
+        f"{'run':<28} {'t s':>6} {'mu':>5} {'w3':>8} {'best w3':>8} {'best':>8} {'own':>8} {'regret':>8}"
+    ]
+    for r in results:
+        name = Path(r["from_run"]).name if r["from_run"] else "weights given"
+        at = f"{r['at_s']:.0f}" if r["at_s"] is not None else "-"
+        lines.append(
+            f"{name:<28} {at:>6} {r['friction']:>5g} {r['weights'][2]:>+8.4f} {r['best_w3']:>+8.4f} "
+            f"{r['best_in_band']:>+8.4f} {r['own_reward']:>+8.4f} {r['regret']:>+8.4f}"
+        )
+    small = sum(1 for r in results if r["regret"] <= REGRET_SMALL)
+    lines.append(f"regret <= {REGRET_SMALL:g}: {small} of {len(results)}")
+    return "\n".join(lines)
+
+
+TABLE_FILE = Path(__file__).with_name("landscape_table.json")
+"""The shipped landscape table: best in band across frictions for the default config
+(:func:`write_table` made it; ``python -m learning.landscape`` remakes it)."""
+TABLE_FRICTIONS = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
+"""The frictions of the shipped table: the range a user can set, (0, 10]."""
+TABLE_STEERING = (-0.0015, 0.001)
+"""The steering gains (w1, w2) the shipped table is measured with: a typical learned pair."""
+
+
+@functools.cache
+def shipped_table() -> dict[str, Any]:
+    """The shipped landscape table (``frictions``, ``best_w3``, ``best_in_band``, ``rows`` per
+    friction, ``command``): a display aid for the page; the learner never reads it."""
+    return json.loads(TABLE_FILE.read_text())
+
+
+def best_w3_at(frictions: Any, table: dict[str, Any] | None = None) -> np.ndarray:
+    """The shipped table's best w3 at each friction of ``frictions``, interpolated linearly in
+    log(friction) between its frictions and held at its ends."""
+    table = table or shipped_table()
+    mu = np.log(np.clip(np.asarray(frictions, dtype=float), 1e-9, None))
+    return np.interp(mu, np.log(table["frictions"]), table["best_w3"])
+
+
+def write_table(path: Path = TABLE_FILE, jobs: int = 2) -> dict[str, Any]:
+    """Measure the landscape at :data:`TABLE_FRICTIONS` for the default config, steering
+    :data:`TABLE_STEERING`, seed 0, and write the table to ``path``."""
+    cfg = RunConfig()
+    policy = Policy((*TABLE_STEERING, 0.0), seed=0)
+    results = [landscape(cfg, policy, mu, jobs=jobs) for mu in TABLE_FRICTIONS]
+    table = {
+        "command": "python -m learning.landscape (learning/landscape.py: write_table)",
+        "steering": list(TABLE_STEERING),
+        "seed": 0,
+        "settle_s": DEFAULT_SETTLE_S,
+        "seconds": DEFAULT_SECONDS,
+        "frictions": list(TABLE_FRICTIONS),
+        "best_w3": [r["best_w3"] for r in results],
+        "best_in_band": [r["best_in_band"] for r in results],
+        "rows": [r["rows"] for r in results],
+    }
+    path.write_text(json.dumps(table, indent=1) + "\n")
+    return table
+
+
+if __name__ == "__main__":
+    written = write_table()
+    for mu, w3, best in zip(written["frictions"], written["best_w3"], written["best_in_band"], strict=True):
+        print(f"friction {mu:g}: best w3 {w3:+.3f}, best in band {best:+.4f}")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from learning.landscape import best_w3_at
 from server.tools.served import post, start_server, status, stop_server, wait_status
 
 pytestmark = pytest.mark.browser  # make test-slow (CI's second step)
@@ -126,6 +127,14 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     post(base, "/api/friction", {"value": 0.35})
     page.wait_for_function("() => document.getElementById('friction-value').value === '0.35'")
 
+    # The Weights plot draws the best w3 for the run's friction now (the shipped table's, dotted).
+    best = 1e3 * float(best_w3_at([0.35])[0])
+    page.wait_for_function(
+        "(b) => { const d = state.plots.weights.data; const n = d[0].length - 1;"
+        " return d[4][n] === 0.35 && Math.abs(d[5][n] - b) < 0.2; }",
+        arg=best,
+    )
+
     # The runs table offers the logs; the server counts this browser.
     page.locator(f"#runs-table a[href='/api/runs/{run_id}/metrics.csv']").wait_for()
     assert status(base)["viewers"] >= 1
@@ -139,6 +148,17 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     page.click("#friction-apply")
     page.wait_for_function("() => document.getElementById('friction-msg').className.includes('bad')")
     assert status(base)["friction"] == 0.35
+
+    # A new run with the paper's learner, chosen in the New run form.
+    page.click("#new-run summary")
+    page.fill("#new-run-form input[name='seed']", "5")
+    page.select_option("#new-run-form select[name='drive_rule']", "paper")
+    page.click("#new-run-form button[type='submit']")
+    page.wait_for_function("() => document.getElementById('new-run-msg').textContent.startsWith('started')")
+    new_id = text(page, "#new-run-msg").split()[-1]
+    wait_status(base, lambda s: s["run_id"] == new_id)
+    config = json.loads((runs_dir / new_id / "config.json").read_text())["config"]
+    assert config["seed"] == 5 and config["learner"]["drive_rule"] == "paper"
     assert problems == [], problems
     page.close()
 

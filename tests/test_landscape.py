@@ -68,3 +68,31 @@ def test_the_command_answers_in_json_and_refuses_bad_input_clearly(tmp_path, sna
     assert out.returncode == 2 and "--frictions" in out.stderr
     out = snakecpg("landscape", "--points", "1", "--frictions", "1")
     assert out.returncode == 2 and "points" in out.stderr
+
+
+def test_the_pages_best_w3_interpolates_the_shipped_table_in_log_friction():
+    from learning.landscape import TABLE_FRICTIONS, best_w3_at, shipped_table
+
+    table = shipped_table()
+    assert table["frictions"] == list(TABLE_FRICTIONS) and len(table["best_w3"]) == len(TABLE_FRICTIONS)
+    for mu, rows, best in zip(table["frictions"], table["rows"], table["best_w3"], strict=True):
+        assert best == max(rows, key=lambda row: row["mean_reward"])["w3"], mu  # the table's own best
+    made_up = {"frictions": [0.1, 1.0], "best_w3": [0.0, 0.1]}
+    at = best_w3_at([0.01, 0.1, 10**-0.5, 1.0, 5.0], made_up)
+    assert at == pytest.approx([0.0, 0.0, 0.05, 0.1, 0.1])  # halfway in log friction; held at the ends
+
+
+def test_the_drive_rule_enters_digests_only_when_paired_and_old_records_replay_with_the_papers():
+    from learning.config import from_dict, from_record, identity_dict, to_dict
+
+    paper = from_dict(RunConfig, {"learner": {"drive_rule": "paper"}})
+    paired = from_dict(RunConfig, {"learner": {"drive_rule": "paired"}})
+    assert not {"drive_rule", "drive_dither", "drive_rate"} & set(identity_dict(paper)["learner"])
+    assert identity_dict(paired)["learner"]["drive_rule"] == "paired"
+    old = to_dict(paper)
+    for name in ("drive_rule", "drive_dither", "drive_block_s", "drive_settle_s", "drive_rate"):
+        del old["learner"][name]  # a config.json written before the field
+    assert from_record(old).learner.drive_rule == "paper"
+    assert from_record(to_dict(paired)).learner.drive_rule == "paired"
+    with pytest.raises(ConfigError, match="drive_rule"):
+        from_dict(RunConfig, {"learner": {"drive_rule": "fast"}})

@@ -25,6 +25,7 @@ import pytest
 from conftest import FINISHED_CHANGE_S, FINISHED_RUN_S, copy_run, wait_for_status
 
 from learning.config import RunConfig, from_dict
+from learning.landscape import shipped_table
 from learning.pose_log import POSE_FILE, POSE_MAGIC, PoseLog, read_layout
 from learning.run_folder import read_metrics
 from server.live.frames import link_centres
@@ -217,6 +218,11 @@ def test_curves_are_downsampled_and_end_at_the_last_row(client):
     for name in ("w1", "friction"):
         idx = [step_of(m, t) for t in cols["t_s"]]
         np.testing.assert_allclose(cols[name], m[name][idx], rtol=1e-5, atol=1e-12)  # 6 significant digits
+    # The page's best w3 beside each point: the shipped table's at that point's friction (1.0, then 0.1).
+    table = shipped_table()
+    assert len(doc["best_w3"]) == len(cols["t_s"])
+    for mu, best in zip(cols["friction"], doc["best_w3"], strict=True):
+        assert best == pytest.approx(table["best_w3"][table["frictions"].index(mu)], abs=1e-4)
     for points in (1, 0, 100000, "x"):
         r = client.get(f"/api/runs/{client.run_id}/curves", params={"points": points})
         assert r.status_code == 422, (points, r.text)

@@ -233,6 +233,8 @@ function setupControls() {
     }
     const schedule = form.elements["friction_schedule"].value.trim();
     if (schedule) body.friction_schedule = schedule;
+    const rule = form.elements["drive_rule"].value;
+    if (rule) body.learner = { drive_rule: rule };
     say($("new-run-msg"), "starting…");
     try {
       const r = await api("POST", "/api/runs", body);

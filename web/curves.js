@@ -75,6 +75,7 @@ function setupPlots() {
   state.plots.weights = makePlot("plot-weights", [
     line("w1 ×10⁻³", SERIES_COLOURS.w1), line("w2 ×10⁻³", SERIES_COLOURS.w2), line("w3 ×10⁻³", SERIES_COLOURS.w3),
     line("μ", SERIES_COLOURS.mu, { width: 1, dash: [4, 3], scale: "mu" }),
+    line("best w3 ×10⁻³", SERIES_COLOURS.w3, { width: 1.5, dash: [1, 3] }),
   ], {
     scales: {
       // Weights start at exactly 0: a soft range keeps the axis sensible until they move.
@@ -125,7 +126,8 @@ function renderCurves(c) {
   if (!col.t_s) return;
   const t = col.t_s;
   const milli = (xs) => xs.map((x) => 1e3 * x);
-  state.plots.weights.setData([t, milli(col.w1), milli(col.w2), milli(col.w3), col.friction]);
+  const best = c.best_w3 && c.best_w3.length === t.length ? milli(c.best_w3) : t.map(() => null);
+  state.plots.weights.setData([t, milli(col.w1), milli(col.w2), milli(col.w3), col.friction, best]);
   state.plots.reward.setData([t, col.reward, col.td_error]);
   state.plots.heading.setData([t, wrapDeg(col.heading_deg), col.target_deg]);
   state.plots.features.setData([t, col.s3, col.s4]);

@@ -15,6 +15,7 @@ from fastapi import APIRouter, HTTPException, Query
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
+from learning.landscape import best_w3_at
 from learning.pose_log import PoseLogError
 from server.api.deps import ServerState, State, find_run, is_live, run_poses
 from server.api.errors import unprocessable
@@ -229,6 +230,7 @@ async def run_curves(
         columns={name: round_significant(columns[name]) for name in CURVE_COLUMNS},
         motoneurons_left=[],
         motoneurons_right=[],
+        best_w3=round_significant(best_w3_at(columns["friction"]), 4),
     )
 
 

@@ -193,34 +193,57 @@ def cmd_landscape(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from learning.config import from_record, merge
-    from learning.landscape import Policy, format_landscape, landscape, policy_from_run
+    from learning.landscape import Policy, format_landscape, format_regrets, landscape, policy_from_run
     from learning.run_folder import read_config
 
+    jobs = []  # (config, policy): a run's policy at each time, or the weights given
     if args.run is not None:
-        _, policy = policy_from_run(args.run, args.at)
-        # The run's config as recorded, with the command line's config flags on top.
-        cfg = from_record(merge(read_config(args.run)["config"], config_overrides(args)))
-        policy = replace(policy, seed=cfg.seed)
-        frictions = args.frictions or [policy.friction]
+        overrides = config_overrides(args)
+        for run_dir in _run_folders(args.run):
+            # The run's config as recorded, with the command line's config flags on top.
+            cfg = from_record(merge(read_config(run_dir)["config"], overrides))
+            for at in args.at or [None]:
+                _, policy = policy_from_run(run_dir, at)
+                jobs.append((cfg, replace(policy, seed=cfg.seed)))
     else:
         if args.at is not None:
             raise ConfigError("--at: needs --run (the run to read the policy from)")
         cfg = build_config(args)
-        policy = Policy((args.w1, args.w2, args.w3), cfg.seed)  # --seed: the frozen runs' seed
-        frictions = args.frictions or [1.0]
+        jobs.append((cfg, Policy((args.w1, args.w2, args.w3), cfg.seed)))  # --seed: the runs' seed
     results = []
-    for mu in frictions:
-        try:
-            results.append(
-                landscape(cfg, policy, mu, args.points, args.settle_s, args.seconds, jobs=args.jobs)
-            )
-        except ConfigError as exc:
-            raise ConfigError(f"--frictions: {exc}" if "friction" in str(exc) else str(exc)) from None
+    for cfg, policy in jobs:
+        # The friction the run had then, or 1.0 for weights given, unless --frictions says.
+        for mu in args.frictions or [policy.friction if policy.friction is not None else 1.0]:
+            try:
+                results.append(
+                    landscape(cfg, policy, mu, args.points, args.settle_s, args.seconds, jobs=args.jobs)
+                )
+            except ConfigError as exc:
+                raise ConfigError(f"--frictions: {exc}" if "friction" in str(exc) else str(exc)) from None
     if args.json:
         print(json.dumps({"landscapes": results}))
     else:
         print("\n\n".join(format_landscape(r) for r in results))
+        if len(results) > 1:
+            print("\n" + format_regrets(results))
     return 0
+
+
+def _run_folders(paths: list[str]) -> list[str]:
+    """Each path as given, or for an experiment folder (one with experiment.json) its run folders."""
+    from pathlib import Path
+
+    from learning.experiments import EXPERIMENT_FILE, RUNS_SUBDIR, read_experiment_record
+
+    out = []
+    for path in paths:
+        folder = Path(path)
+        if (folder / EXPERIMENT_FILE).is_file():
+            doc = read_experiment_record(folder)
+            out += [str(folder / RUNS_SUBDIR / run["run_id"]) for run in doc.get("runs", [])]
+        else:
+            out.append(path)
+    return out
 
 
 def cmd_gait(args: argparse.Namespace) -> int:

@@ -204,16 +204,18 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--w3", type=finite_float, default=0.0, help="the policy's own w3 (without --run)")
     p.add_argument(
         "--run",
+        action="append",
         default=None,
         metavar="RUN_DIR",
-        help="take the policy, config and seed from this run folder (its weights at --at)",
+        help="take the policy, config and seed from this run folder (its weights at --at); "
+        "repeat it for several runs, or give an experiment folder for all its runs",
     )
     p.add_argument(
         "--at",
-        type=finite_float,
+        type=float_list,
         default=None,
-        metavar="T",
-        help="with --run: the sim time (s) of the policy (default: the run's end)",
+        metavar="T,T,...",
+        help="with --run: the sim times (s) of the policies (default: the run's end)",
     )
     p.add_argument("--points", type=int, default=7, help="w3 values across the band, its ends included")
     p.add_argument("--seconds", type=finite_float, default=300.0, help="averaged per frozen run (sim s)")

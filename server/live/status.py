@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from learning.landscape import best_w3_at
 from learning.states import RunState
 
 if TYPE_CHECKING:
@@ -131,6 +132,12 @@ class Curves(_Frozen):
     )
     motoneurons_left: list[float] = Field(description="MN output of every CPG segment, head first")
     motoneurons_right: list[float]
+    best_w3: list[float] = Field(
+        default_factory=list,
+        description="at each point, the best w3 in the drive band for that point's friction, from the "
+        "shipped landscape table of the default config, interpolated in log friction (a display aid: "
+        "the learner never reads it; docs/results.md#the-drives-regret)",
+    )
 
 
 # ---------------------------------------------------------------------- filling them
@@ -209,4 +216,5 @@ def curves_of(trainer: Trainer | None, steps: int, history: DownsampledHistory) 
         columns={name: round_significant(values) for name, values in columns.items()},
         motoneurons_left=round_significant(mn[:, 0], 4),
         motoneurons_right=round_significant(mn[:, 1], 4),
+        best_w3=round_significant(best_w3_at(columns["friction"]), 4),
     )
