@@ -115,14 +115,45 @@ def landscape(
 ) -> dict[str, Any]:
     """The landscape over w3 for ``policy``'s steering gains at ``friction``, its best in band, the
     policy's own frozen reward and its regret (the module's docstring defines each)."""
-    check_friction(friction)
+    return landscapes([(base, policy, friction)], points, settle_s, seconds, jobs)[0]
+
+
+def landscapes(
+    items: list[tuple[RunConfig, Policy, float]],
+    points: int = DEFAULT_POINTS,
+    settle_s: float = DEFAULT_SETTLE_S,
+    seconds: float = DEFAULT_SECONDS,
+    jobs: int = 2,
+) -> list[dict[str, Any]]:
+    """:func:`landscape` for each (config, policy, friction) of ``items``, their frozen runs all in
+    one pool of ``jobs`` processes."""
     if not (settle_s >= 0 and seconds > 0 and math.isfinite(settle_s + seconds)):
         raise ConfigError(f"settle_s >= 0 and seconds > 0 must be finite, got {settle_s}, {seconds}")
-    w1, w2, own_w3 = policy.weights
-    grid = w3_grid(base, points)
-    tasks = [(base, [w1, w2, w3], friction, policy.seed, settle_s, seconds) for w3 in grid]
-    tasks.append((base, [w1, w2, own_w3], friction, policy.seed, settle_s, seconds))
+    tasks, grids = [], []
+    for base, policy, friction in items:
+        check_friction(friction)
+        w1, w2, own_w3 = policy.weights
+        grid = w3_grid(base, points)
+        grids.append(grid)
+        tasks += [(base, [w1, w2, w3], friction, policy.seed, settle_s, seconds) for w3 in grid]
+        tasks.append((base, [w1, w2, own_w3], friction, policy.seed, settle_s, seconds))
     results = map_jobs(_evaluate, tasks, jobs)
+    out = []
+    for k, ((_, policy, friction), grid) in enumerate(zip(items, grids, strict=True)):
+        mine = results[k * (points + 1) : (k + 1) * (points + 1)]
+        out.append(_landscape_result(policy, friction, grid, mine, settle_s, seconds, items[k][0]))
+    return out
+
+
+def _landscape_result(
+    policy: Policy,
+    friction: float,
+    grid: list[float],
+    results: list[dict[str, float]],
+    settle_s: float,
+    seconds: float,
+    base: RunConfig,
+) -> dict[str, Any]:
     rows = [
         {"w3": w3, "mean_reward": r["mean_reward"], "heading_error_deg": r["heading_error_deg"]}
         for w3, r in zip(grid, results[:-1], strict=True)
@@ -224,7 +255,7 @@ def write_table(path: Path = TABLE_FILE, jobs: int = 2) -> dict[str, Any]:
     :data:`TABLE_STEERING`, seed 0, and write the table to ``path``."""
     cfg = RunConfig()
     policy = Policy((*TABLE_STEERING, 0.0), seed=0)
-    results = [landscape(cfg, policy, mu, jobs=jobs) for mu in TABLE_FRICTIONS]
+    results = landscapes([(cfg, policy, mu) for mu in TABLE_FRICTIONS], jobs=jobs)
     table = {
         "command": "python -m learning.landscape (learning/landscape.py: write_table)",
         "steering": list(TABLE_STEERING),

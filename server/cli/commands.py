@@ -193,10 +193,10 @@ def cmd_landscape(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from learning.config import from_record, merge
-    from learning.landscape import Policy, format_landscape, format_regrets, landscape, policy_from_run
+    from learning.landscape import Policy, format_landscape, format_regrets, landscapes, policy_from_run
     from learning.run_folder import read_config
 
-    jobs = []  # (config, policy): a run's policy at each time, or the weights given
+    policies = []  # (config, policy): a run's policy at each time, or the weights given
     if args.run is not None:
         overrides = config_overrides(args)
         for run_dir in _run_folders(args.run):
@@ -204,22 +204,22 @@ def cmd_landscape(args: argparse.Namespace) -> int:
             cfg = from_record(merge(read_config(run_dir)["config"], overrides))
             for at in args.at or [None]:
                 _, policy = policy_from_run(run_dir, at)
-                jobs.append((cfg, replace(policy, seed=cfg.seed)))
+                policies.append((cfg, replace(policy, seed=cfg.seed)))
     else:
         if args.at is not None:
             raise ConfigError("--at: needs --run (the run to read the policy from)")
         cfg = build_config(args)
-        jobs.append((cfg, Policy((args.w1, args.w2, args.w3), cfg.seed)))  # --seed: the runs' seed
-    results = []
-    for cfg, policy in jobs:
-        # The friction the run had then, or 1.0 for weights given, unless --frictions says.
-        for mu in args.frictions or [policy.friction if policy.friction is not None else 1.0]:
-            try:
-                results.append(
-                    landscape(cfg, policy, mu, args.points, args.settle_s, args.seconds, jobs=args.jobs)
-                )
-            except ConfigError as exc:
-                raise ConfigError(f"--frictions: {exc}" if "friction" in str(exc) else str(exc)) from None
+        policies.append((cfg, Policy((args.w1, args.w2, args.w3), cfg.seed)))  # --seed: the runs' seed
+    # The friction the run had then, or 1.0 for weights given, unless --frictions says.
+    items = [
+        (cfg, policy, mu)
+        for cfg, policy in policies
+        for mu in args.frictions or [policy.friction if policy.friction is not None else 1.0]
+    ]
+    try:
+        results = landscapes(items, args.points, args.settle_s, args.seconds, jobs=args.jobs)
+    except ConfigError as exc:
+        raise ConfigError(f"--frictions: {exc}" if "friction" in str(exc) else str(exc)) from None
     if args.json:
         print(json.dumps({"landscapes": results}))
     else:
