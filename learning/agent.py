@@ -28,7 +28,8 @@ class LearnerConfig:
     (docs/design-choices.md#exploration-noise-and-trace-decay)."""
     actor_bias_lam: float | None = 0.995
     """lambda of w3's eligibility trace alone, eq. (7), 0.995 being about 10 s with gamma 0.995
-    (None: ``lam``, the paper's one trace) (docs/design-choices.md#trace-of-w3)."""
+    (None: ``lam``, the paper's one trace); w3 follows it under ``drive_rule`` "paper" only
+    (docs/design-choices.md#trace-of-w3)."""
     steering_gain_max: float = 0.006
     """Upper end of the bound on the steering gain w2 - w1 (per deg of the policy's s1): after each
     eq. (8) step (w1, w2) is projected onto ``steering_gain_min`` <= w2 - w1 <= this, keeping
@@ -42,8 +43,8 @@ class LearnerConfig:
     actor_lr: float = 2e-7
     """alpha_pi, eq. (8), for the steering gains w1, w2 (s1 in the policy's units, see ``s1_scale``)."""
     actor_bias_lr: float = 2e-6
-    """alpha_pi, eq. (8), for w3, the common drive offset; the paper uses one rate for all three
-    weights (docs/design-choices.md#rate-of-w3)."""
+    """alpha_pi, eq. (8), for w3, the common drive offset, under ``drive_rule`` "paper"; the paper
+    uses one rate for all three weights (docs/design-choices.md#rate-of-w3)."""
     sigma: float = 0.025
     """sigma, eq. (10): standard deviation of the exploration noise on each drive, fixed
     (docs/design-choices.md#exploration-noise-and-trace-decay)."""

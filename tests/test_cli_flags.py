@@ -62,7 +62,8 @@ def candidates(field) -> list[tuple[list[str], typing.Any]]:
     if ann == tuple[tuple[float, float], ...]:
         return [([name, "0:0.5,10:0.2"], ((0.0, 0.5), (10.0, 0.2))), ([name, "0:30"], ((0.0, 30.0),))]
     if ann is str:  # the text fields' values (a field refuses the others')
-        return [([name, v], v) for v in ("elliptic", "pyramidal", "capsule", "cambered") if v != default]
+        texts = ("elliptic", "pyramidal", "capsule", "cambered", "paper", "paired")
+        return [([name, v], v) for v in texts if v != default]
     raise AssertionError(f"no test values for {field.path}: {ann}")
 
 
