@@ -229,7 +229,7 @@ def format_regrets(results: list[dict[str, Any]]) -> str:
 TABLE_FILE = Path(__file__).with_name("landscape_table.json")
 """The shipped landscape table: best in band across frictions for the default config
 (:func:`write_table` made it; ``python -m learning.landscape`` remakes it)."""
-TABLE_FRICTIONS = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
+TABLE_FRICTIONS = (0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 2.0, 5.0, 10.0)
 """The frictions of the shipped table: the range a user can set, (0, 10]."""
 TABLE_STEERING = (-0.0015, 0.001)
 """The steering gains (w1, w2) the shipped table is measured with: a typical learned pair."""
