@@ -8,8 +8,8 @@ numbers, pair lengths, tables where a nested config goes, unknown keys) and the 
 :class:`ConfigError` naming the field (``learner.sigma: out of range: -0.1``). The fields give the
 flags and the API's new-run body (:mod:`learning.config_schema`, importable from here), their
 docstrings the help texts. :data:`Friction` is the one friction range. :func:`to_dict` is
-config.json's form, :func:`identity_dict` what an experiment's digest hashes, :func:`from_record`
-reads a recorded run's config.
+config.json's form; :func:`identity_dict` (what an experiment's digest hashes) and
+:func:`from_record` (a recorded run's config) are :mod:`learning.config_records`', importable from here.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import functools
 import json
 import math
 import tomllib
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
@@ -293,74 +292,6 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return dataclasses.asdict(cfg)
 
 
-_INERT_LEARNER_FIELDS: dict[str, Callable[[dict[str, Any]], bool]] = {
-    # w3's own trace decay while it is the shared one (the same runs bit for bit)
-    "actor_bias_lam": lambda le: le["actor_bias_lam"] in (None, le["lam"]),
-    # w3's own delta baseline while it shares the steering gains' (None), or neither has one
-    "actor_bias_delta_baseline_steps": lambda le: (
-        le["actor_bias_delta_baseline_steps"] is None
-        or le["actor_bias_delta_baseline_steps"] == le["actor_delta_baseline_steps"] == 0
-    ),
-    # w3's projection onto the drive band while off (the exact zero gradient, as before)
-    "common_drive_projection": lambda le: not le["common_drive_projection"],
-    # the steering gain's lower end without a bound, or at the symmetric one (bit for bit the same)
-    "steering_gain_min": lambda le: (
-        le["steering_gain_max"] == 0 or le["steering_gain_min"] in (None, -le["steering_gain_max"])
-    ),
-    # the steering gain's bound while there is none
-    "steering_gain_max": lambda le: le["steering_gain_max"] == 0,
-    # w3 by eq. (8), the paper's rule, and the paired rule's settings while it is not used
-    **{
-        name: (lambda le: le["drive_rule"] == "paper")
-        for name in ("drive_rule", "drive_dither", "drive_block_s", "drive_settle_s", "drive_rate")
-    },
-}
-"""Learner fields added after runs existed, each with the test for its inert value (read on the
-untouched config, so one field's test may read another that is left out too)."""
-
-
-def identity_dict(cfg: RunConfig) -> dict[str, Any]:
-    """:func:`to_dict` less the fields that were added after runs existed and that change nothing at
-    their inert value: what an experiment's digest hashes, so adding such a field does not turn
-    every experiment folder made before it into "another version" of its experiment. Those are the
-    critic's speed basis while it is off (``learner.critic.speed_centres`` 0, and its range), the
-    "capsule" wheels (``system.model.wheel_model`` and its camber) and the learner fields of
-    :data:`_INERT_LEARNER_FIELDS` at their inert values."""
-    doc = to_dict(cfg)
-    model = doc["system"]["model"]
-    if model["wheel_model"] == "capsule":  # the wheels before the choice existed
-        del model["wheel_model"], model["wheel_camber_deg"]
-    learner = doc["learner"]
-    critic = learner["critic"]
-    if critic["speed_centres"] == 0:
-        del critic["speed_centres"], critic["speed_range_mps"]
-    for name in [name for name, inert in _INERT_LEARNER_FIELDS.items() if inert(learner)]:
-        del learner[name]
-    return doc
-
-
-RECORDED_BEFORE: dict[tuple[str, ...], Any] = {
-    ("system", "model", "wheel_model"): "capsule",
-    ("learner", "drive_rule"): "paper",
-}
-"""Fields a config.json may lack (written before they existed), with the value such a run had."""
-
-
-def from_record(doc: Any) -> RunConfig:
-    """The config of a run as its config.json recorded it (the document's ``config``): like
-    :func:`from_dict`, except that a field the record predates takes the value it had then
-    (:data:`RECORDED_BEFORE`), not today's default, so an old run replays and is drawn as it ran."""
-    if isinstance(doc, dict):
-        doc = json.loads(json.dumps(doc))  # a deep copy of plain data
-        for path, value in RECORDED_BEFORE.items():
-            node = doc
-            for key in path[:-1]:
-                node = node.setdefault(key, {}) if isinstance(node, dict) else None
-            if isinstance(node, dict):
-                node.setdefault(path[-1], value)
-    return from_dict(RunConfig, doc)
-
-
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML config file into a dict (validated later by :func:`from_dict`)."""
     try:
@@ -395,9 +326,11 @@ def nest(flat: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-# The fields for flags and request bodies live in learning/config_schema.py, which imports this module;
-# their names here are looked up on first use (PEP 562), so either module may be imported first.
+# The fields for flags and request bodies live in learning/config_schema.py, and what a config means
+# across versions (digests, old records) in learning/config_records.py; both import this module, so
+# their names here are looked up on first use (PEP 562) and either module may be imported first.
 _SCHEMA_NAMES = frozenset({"ConfigField", "config_fields", "field_docs", "is_schedule", "patch_model"})
+_RECORD_NAMES = frozenset({"identity_dict", "RECORDED_BEFORE", "from_record"})
 
 
 def __getattr__(name: str) -> Any:
@@ -405,4 +338,8 @@ def __getattr__(name: str) -> Any:
         from learning import config_schema
 
         return getattr(config_schema, name)
+    if name in _RECORD_NAMES:
+        from learning import config_records
+
+        return getattr(config_records, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
