@@ -148,6 +148,11 @@ class LearnerConfig:
         if len(self.initial_weights) != 3 or not all(math.isfinite(w) for w in self.initial_weights):
             raise ValueError(f"initial_weights: must be three finite numbers, got {self.initial_weights!r}")
 
+    @property
+    def w3_band(self) -> tuple[float, float]:
+        """The band of w3: the drive band [drive_min, drive_max] less ``drive_offset`` (eqs. 11-12)."""
+        return self.drive_min - self.drive_offset, self.drive_max - self.drive_offset
+
 
 DRIVE_RULES = ("paper", "paired")
 """The values of ``LearnerConfig.drive_rule``."""
@@ -200,8 +205,6 @@ class ActorCritic:
         self._delta_mean = 0.0
         self._bias_delta_mean = 0.0
         self._bias_delta_seen = 0
-        # w3's band under ``common_drive_projection``: [drive_min, drive_max] - drive_offset.
-        self._w3_band = (cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset)
         self._s1_sin = np.zeros(cfg.s1_average_steps)
         self._s1_cos = np.zeros(cfg.s1_average_steps)
         self._s1_seen = 0
@@ -328,7 +331,8 @@ class ActorCritic:
                 if cfg.steering_gain_max:
                     self._bound_steering_gain()
                 if cfg.common_drive_projection:
-                    self.weights[2] = min(max(self.weights[2], self._w3_band[0]), self._w3_band[1])
+                    lo, hi = cfg.w3_band
+                    self.weights[2] = min(max(self.weights[2], lo), hi)
         return delta
 
 
@@ -345,20 +349,18 @@ class PairedDrive:
         self.cfg = cfg
         self.block_steps = max(1, round(cfg.drive_block_s / dt_s))
         self.settle_steps = round(cfg.drive_settle_s / dt_s)
-        self.band = (cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset)
         self.dither = 0.0
         """What is added to w3 in the policy's mean now (0 until the actor starts)."""
         self.pairs = 0
         """Pairs completed (each one moved w3)."""
-        self.last_slope = 0.0
-        """The last pair's slope estimate (reward per step per unit of w3)."""
         self._step = 0
         self._sums = [0.0, 0.0]
         self._counts = [0, 0]
-        self._signs = (1.0, -1.0)
+        self._first = 1.0  # the sign of the dither in the pair's first half; the second's is minus it
 
     def learn(self, w3: float, reward: float) -> float:
         """Take this step's reward (earned with the dither in place) and return w3 after it."""
+        cfg = self.cfg
         half, k = divmod(self._step, self.block_steps)
         half %= 2
         if k >= self.settle_steps:
@@ -366,13 +368,13 @@ class PairedDrive:
             self._counts[half] += 1
         self._step += 1
         if self._step % self.block_steps == 0 and half == 1:
-            means = [total / max(n, 1) for total, n in zip(self._sums, self._counts, strict=True)]
-            plus, minus = (means[0], means[1]) if self._signs[0] > 0 else (means[1], means[0])
-            self.last_slope = (plus - minus) / (2.0 * self.cfg.drive_dither)
-            w3 = min(max(w3 + self.cfg.drive_rate * self.last_slope, self.band[0]), self.band[1])
+            first, second = (total / max(n, 1) for total, n in zip(self._sums, self._counts, strict=True))
+            slope = self._first * (first - second) / (2.0 * cfg.drive_dither)  # (R+ - R-) / (2 dither)
+            lo, hi = cfg.w3_band
+            w3 = min(max(w3 + cfg.drive_rate * slope, lo), hi)
             self.pairs += 1
             self._sums, self._counts = [0.0, 0.0], [0, 0]
-            self._signs = (-self._signs[0], -self._signs[1])
+            self._first = -self._first
         half = (self._step // self.block_steps) % 2
-        self.dither = self._signs[half] * self.cfg.drive_dither
+        self.dither = (self._first if half == 0 else -self._first) * cfg.drive_dither
         return w3

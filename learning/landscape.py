@@ -59,9 +59,8 @@ class Policy:
 
 
 def w3_band(cfg: RunConfig) -> tuple[float, float]:
-    """The band of w3: the drive band [drive_min, drive_max] less ``drive_offset`` (eqs. 11-12)."""
-    lr = cfg.learner
-    return lr.drive_min - lr.drive_offset, lr.drive_max - lr.drive_offset
+    """The band of w3 of ``cfg``'s learner (:attr:`learning.agent.LearnerConfig.w3_band`)."""
+    return cfg.learner.w3_band
 
 
 def w3_grid(cfg: RunConfig, points: int = DEFAULT_POINTS) -> list[float]:

@@ -189,6 +189,17 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0 if result["identical"] else 1
 
 
+def _check_frictions(frictions: list[float]) -> None:
+    """ConfigError naming ``--frictions`` for a value outside the accepted friction range."""
+    from learning.config import check_friction
+
+    for mu in frictions:
+        try:
+            check_friction(mu)
+        except ConfigError as exc:
+            raise ConfigError(f"--frictions: {exc}") from None
+
+
 def cmd_landscape(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
@@ -210,16 +221,14 @@ def cmd_landscape(args: argparse.Namespace) -> int:
             raise ConfigError("--at: needs --run (the run to read the policy from)")
         cfg = build_config(args)
         policies.append((cfg, Policy((args.w1, args.w2, args.w3), cfg.seed)))  # --seed: the runs' seed
+    _check_frictions(args.frictions or [])
     # The friction the run had then, or 1.0 for weights given, unless --frictions says.
     items = [
         (cfg, policy, mu)
         for cfg, policy in policies
         for mu in args.frictions or [policy.friction if policy.friction is not None else 1.0]
     ]
-    try:
-        results = landscapes(items, args.points, args.settle_s, args.seconds, jobs=args.jobs)
-    except ConfigError as exc:
-        raise ConfigError(f"--frictions: {exc}" if "friction" in str(exc) else str(exc)) from None
+    results = landscapes(items, args.points, args.settle_s, args.seconds, jobs=args.jobs)
     if args.json:
         print(json.dumps({"landscapes": results}))
     else:
@@ -247,7 +256,6 @@ def _run_folders(paths: list[str]) -> list[str]:
 
 
 def cmd_gait(args: argparse.Namespace) -> int:
-    from learning.config import check_friction
     from learning.gait import (
         format_gait,
         format_step,
@@ -259,11 +267,7 @@ def cmd_gait(args: argparse.Namespace) -> int:
     )
 
     cfg = build_config(args)
-    for mu in args.frictions:
-        try:
-            check_friction(mu)
-        except ConfigError as exc:
-            raise ConfigError(f"--frictions: {exc}") from None
+    _check_frictions(args.frictions)
     runs = scan_runs(args.frictions, args.differences, args.common)
     rows = gait_scan(cfg, runs, seconds=args.seconds, settle_s=args.settle_s, jobs=args.jobs)
     wander = (

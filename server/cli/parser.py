@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from learning.gait import SCAN_COMMON, SCAN_DIFFERENCES, SCAN_FRICTIONS
+from learning.landscape import DEFAULT_POINTS, DEFAULT_SECONDS, DEFAULT_SETTLE_S
 from server.cli.commands import (
     cmd_bench,
     cmd_experiment_list,
@@ -217,9 +218,15 @@ def make_parser() -> argparse.ArgumentParser:
         metavar="T,T,...",
         help="with --run: the sim times (s) of the policies (default: the run's end)",
     )
-    p.add_argument("--points", type=int, default=7, help="w3 values across the band, its ends included")
-    p.add_argument("--seconds", type=finite_float, default=300.0, help="averaged per frozen run (sim s)")
-    p.add_argument("--settle-s", type=finite_float, default=50.0, help="left out at the start (sim s)")
+    p.add_argument(
+        "--points", type=int, default=DEFAULT_POINTS, help="w3 values across the band, its ends included"
+    )
+    p.add_argument(
+        "--seconds", type=finite_float, default=DEFAULT_SECONDS, help="averaged per frozen run (sim s)"
+    )
+    p.add_argument(
+        "--settle-s", type=finite_float, default=DEFAULT_SETTLE_S, help="left out at the start (sim s)"
+    )
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     p.add_argument("--json", action="store_true", help='one JSON object {"landscapes": [...]}')
     add_config_flags(p)
