@@ -29,6 +29,7 @@ from learning.agent import LearnerConfig
 from learning.critic import CriticConfig
 from sim.coupled import CoupledConfig, MuscleConfig
 from sim.cpg import CPGConfig
+from sim.floor import MAX_PATCHES, Patch, parse_patches
 from sim.model import SnakeModelConfig
 
 MAX_FRICTION = 10.0
@@ -105,6 +106,10 @@ class RunConfig:
     the dashboard's timeline replays (``learning/pose_log.py``)."""
     pose_mn_every: int = 2
     """Log the motoneuron outputs every this many control steps (motoneurons.bin)."""
+    floor_patches: tuple[Patch, ...] = ()
+    """Patches of floor with a friction of their own, on top of the friction schedule's (the one
+    added last wins where they overlap; docs/floor.md). As text: "rect x=40 y=0 w=20 h=400 mu=0.05;
+    disc x=5 y=3 r=2 mu=2" (rect: centre x, y, size w along x, h along y, optional angle=DEG)."""
     system: CoupledConfig = field(default_factory=CoupledConfig)
     """The CPG-coupled robot."""
     learner: LearnerConfig = field(default_factory=LearnerConfig)
@@ -144,6 +149,13 @@ class RunConfig:
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):
                 raise ConfigError(f"{name}: must be finite, got {value!r}")
+        if len(self.floor_patches) > MAX_PATCHES:
+            raise ConfigError(f"floor_patches: at most {MAX_PATCHES} patches, got {len(self.floor_patches)}")
+        for i, patch in enumerate(self.floor_patches):
+            try:
+                check_friction(patch.friction)
+            except ConfigError as exc:
+                raise ConfigError(f"floor_patches[{i}].friction: {exc}") from None
         if self.log_every < 1:
             raise ConfigError(f"log_every: must be >= 1, got {self.log_every}")
         if self.pose_mn_every < 1:
@@ -185,6 +197,7 @@ CONFIG_CLASSES = (
     MuscleConfig,
     LearnerConfig,
     CriticConfig,
+    Patch,
 )
 """Every dataclass of the configuration tree."""
 
@@ -260,7 +273,8 @@ def _error(errors: list[tuple[str, str]]) -> ConfigError:
 
 def from_dict(cls: type, data: Any, path: str = "") -> Any:
     """Build the config dataclass ``cls`` from a (possibly partial) nested dict, validating every
-    value (see the module docstring). ``friction_schedule`` and ``target_schedule`` may be text.
+    value (see the module docstring). ``friction_schedule``, ``target_schedule`` and
+    ``floor_patches`` may be text.
 
     Raises :class:`ConfigError` naming the field.
     """
@@ -271,6 +285,11 @@ def from_dict(cls: type, data: Any, path: str = "") -> Any:
         for name in SCHEDULE_FIELDS:
             if isinstance(data.get(name), str):
                 data[name] = parse_schedule(data[name], name)
+        if isinstance(data.get("floor_patches"), str):
+            try:
+                data["floor_patches"] = parse_patches(data["floor_patches"])
+            except ValueError as exc:
+                raise ConfigError(f"floor_patches{exc}") from None
     try:
         # JSON mode is strict about types yet takes lists for tuples and tables for dataclasses.
         text = json.dumps(data)

@@ -46,6 +46,8 @@ def identity_dict(cfg: RunConfig) -> dict[str, Any]:
     "capsule" wheels (``system.model.wheel_model`` and its camber) and the learner fields of
     :data:`_INERT_LEARNER_FIELDS` at their inert values."""
     doc = to_dict(cfg)
+    if not doc["floor_patches"]:  # a uniform floor, as before patches existed
+        del doc["floor_patches"]
     model = doc["system"]["model"]
     if model["wheel_model"] == "capsule":  # the wheels before the choice existed
         del model["wheel_model"], model["wheel_camber_deg"]

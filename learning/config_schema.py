@@ -19,6 +19,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, StrictStr, create_model
 
 from learning.config import RunConfig, _adapter
+from sim.floor import MAX_PATCHES, Patch
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,11 @@ def is_schedule(annotation: Any) -> bool:
     return annotation == tuple[tuple[float, float], ...]
 
 
+def is_patches(annotation: Any) -> bool:
+    """Whether ``annotation`` is the floor's, a tuple of :class:`sim.floor.Patch`."""
+    return annotation == tuple[Patch, ...]
+
+
 _STRICT_SCALARS = {
     bool: StrictBool,
     int: StrictInt,
@@ -105,6 +111,11 @@ def patch_model(cls: type = RunConfig) -> type[BaseModel]:
             kind = _strict(annotation)
             if is_schedule(annotation):
                 kind = kind | Annotated[str, Field(strict=True, max_length=2000)]
+            elif is_patches(annotation):
+                kind = (
+                    Annotated[kind, Field(max_length=MAX_PATCHES)]
+                    | Annotated[str, Field(strict=True, max_length=200 * MAX_PATCHES)]
+                )
         fields[f.name] = (kind | None, Field(None, description=docs.get(f.name) or None))
     return create_model(
         f"{cls.__name__}Patch",

@@ -1,5 +1,5 @@
 """Replay a run from its folder: the resolved config (config.json) plus the recorded interventions
-(friction changes made by a user, from events.jsonl), applied at the same sim times.
+(friction and floor changes made by a user, from events.jsonl), applied at the same sim times.
 
 Everything else in a run is determined by its config and seed, so a replay reproduces the original
 metrics.csv exactly (on the same machine and package versions).
@@ -35,6 +35,15 @@ def load_run(run_dir: str | Path) -> tuple[RunConfig, list[tuple[float, float, s
     return cfg, interventions, last_t
 
 
+def floor_changes(run_dir: str | Path) -> list[dict[str, Any]]:
+    """The floor changes a user made during the run (``floor_changed`` events), in order."""
+    return [
+        e
+        for e in read_events(Path(run_dir))
+        if e.get("event") == "floor_changed" and e.get("source") != "schedule"
+    ]
+
+
 def replay(run_dir: str | Path, runs_dir: str | Path, plots: bool = False) -> dict[str, Any]:
     """Re-run ``run_dir`` into a new folder under ``runs_dir`` up to the original's last row and
     compare the two metrics.csv files. Returns the comparison."""
@@ -42,11 +51,14 @@ def replay(run_dir: str | Path, runs_dir: str | Path, plots: bool = False) -> di
     cfg, interventions, last_t = load_run(run_dir)
     trainer = Trainer(cfg, runs_dir=runs_dir, plots=plots)
     pending = sorted(interventions)
+    floor = floor_changes(run_dir)
     n_steps = int(round(last_t / trainer.dt_s))
     while trainer.step_index < n_steps and not trainer.finished:
         while pending and math.isclose(pending[0][0], trainer.sim_time_s, abs_tol=1e-6):
             _, mu, source = pending.pop(0)
             trainer.request_friction(mu, source=f"replay of {source}")
+        while floor and math.isclose(float(floor[0]["t_s"]), trainer.sim_time_s, abs_tol=1e-6):
+            trainer.floor.replay(floor.pop(0))
         trainer.step()
     trainer.close(state="stopped" if not trainer.finished else None)
     original = (run_dir / METRICS_FILE).read_bytes()
@@ -60,7 +72,7 @@ def replay(run_dir: str | Path, runs_dir: str | Path, plots: bool = False) -> di
     return {
         "original": str(run_dir),
         "replay": str(trainer.run_dir),
-        "interventions": len(interventions),
+        "interventions": len(interventions) + len(floor_changes(run_dir)),
         "rows": original.count(b"\n") - 1,
         "identical": original == replayed,
         "first_differing_line": first_diff,

@@ -9,8 +9,11 @@ every reader.
   :data:`METRIC_COLUMNS`; rows are collected as whole lines and written in one call at least every
   :data:`FLUSH_INTERVAL_S` of wall time, so the file only ever ends at a line boundary (a kill
   cannot tear a row);
-* :data:`EVENTS_FILE` ``events.jsonl``: run start, friction and target changes, interventions,
-  failure, end (flushed per event);
+* :data:`EVENTS_FILE` ``events.jsonl``: run start, friction, target and floor changes,
+  interventions, failure, end (flushed per event);
+* :data:`FLOOR_FILE` ``floor.csv``: only while the floor has or had patches, one row per metrics.csv
+  row, :data:`learning.floor.FLOOR_COLUMNS` (the friction under the head and the wheels), flushed
+  with metrics.csv;
 * :data:`POSE_FILE` ``pose.bin``, :data:`MOTONEURONS_FILE` ``motoneurons.bin``: the pose log
   (:mod:`learning.pose_log`), flushed with metrics.csv;
 * :data:`SUMMARY_FILE` ``summary.json``: written at the end (see
@@ -40,11 +43,12 @@ CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.csv"
 EVENTS_FILE = "events.jsonl"
 SUMMARY_FILE = "summary.json"
+FLOOR_FILE = "floor.csv"
 POSE_FILE = "pose.bin"
 MOTONEURONS_FILE = "motoneurons.bin"
 WEIGHTS_PLOT = "weights.png"
 TRAJECTORY_PLOT = "trajectory.png"
-LOG_FILES = (METRICS_FILE, EVENTS_FILE, CONFIG_FILE, SUMMARY_FILE)
+LOG_FILES = (METRICS_FILE, EVENTS_FILE, CONFIG_FILE, SUMMARY_FILE, FLOOR_FILE)
 """The run's logs (text)."""
 POSE_FILES = (POSE_FILE, MOTONEURONS_FILE)
 """The pose log (binary, :mod:`learning.pose_log`)."""
@@ -128,6 +132,16 @@ class RunFolder:
         self._last_flush = time.perf_counter()
         self._events = open(self.path / EVENTS_FILE, "w")
         self.pose: PoseLogWriter | None = None
+        self._floor = None
+        self._floor_rows: list[str] = []
+
+    def add_floor_row(self, columns: Sequence[str], values: Sequence[float]) -> None:
+        """Collect one floor.csv row (the file, with its ``columns`` header, is made by the first);
+        written with the metrics rows."""
+        if self._floor is None:
+            self._floor = open(self.path / FLOOR_FILE, "wb", buffering=0)
+            self._floor.write((",".join(columns) + "\n").encode())
+        self._floor_rows.append(",".join(f"{v:.9g}" for v in values))
 
     def open_pose_log(self, nq: int, n_segments: int, dt_s: float, mn_every: int) -> None:
         """Start the pose log (pose.bin, motoneurons.bin), flushed together with metrics.csv."""
@@ -163,6 +177,9 @@ class RunFolder:
         if self._rows:
             self._metrics.write(("\n".join(self._rows) + "\n").encode())
             self._rows.clear()
+        if self._floor_rows:
+            self._floor.write(("\n".join(self._floor_rows) + "\n").encode())
+            self._floor_rows.clear()
         if self.pose is not None:
             self.pose.flush()
 
@@ -177,6 +194,8 @@ class RunFolder:
         self.flush()
         self._metrics.close()
         self._events.close()
+        if self._floor is not None:
+            self._floor.close()
         if self.pose is not None:
             self.pose.close()
         (self.path / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
@@ -191,15 +210,24 @@ def even_indices(n: int, points: int) -> np.ndarray:
     return np.unique(np.append(np.linspace(0, n - 1, min(points, n)).astype(int), n - 1))
 
 
-def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
-    """metrics.csv as a dict of column arrays. A last line without its newline (a run killed while
-    writing, which this project's writer avoids but other tools may not) is ignored."""
-    text = (Path(run_dir) / METRICS_FILE).read_text()
+def read_metrics(run_dir: Path, name: str = METRICS_FILE) -> dict[str, np.ndarray]:
+    """metrics.csv (or the run's CSV file ``name``) as a dict of column arrays. A last line without
+    its newline (a run killed while writing, which this project's writer avoids but other tools may
+    not) is ignored."""
+    text = (Path(run_dir) / name).read_text()
     lines = text.split("\n")
     header = lines[0].strip().split(",")
     body = [line for line in lines[1:-1] if line]  # lines[-1] is "" or an unterminated row
     data = np.loadtxt(body, delimiter=",", ndmin=2) if body else np.zeros((0, len(header)))
     return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def read_floor(run_dir: Path) -> dict[str, np.ndarray] | None:
+    """floor.csv as a dict of column arrays (as :func:`read_metrics`), or None if the run's floor
+    never had a patch."""
+    if not (Path(run_dir) / FLOOR_FILE).is_file():
+        return None
+    return read_metrics(run_dir, FLOOR_FILE)
 
 
 def read_events(run_dir: Path) -> list[dict]:

@@ -23,6 +23,7 @@ from learning import features as feat
 from learning import phases
 from learning.agent import ActorCritic
 from learning.config import RunConfig, check_friction
+from learning.floor import FLOOR_COLUMNS, FloorControl
 from learning.phases import PhaseStats
 from learning.run_folder import RunFolder, config_document, new_run_id
 from learning.states import RunState
@@ -58,6 +59,9 @@ class StepRecord:
     td_error: float
     value: float
     weights: np.ndarray
+    head_friction: float | None = None
+    """The friction under the head's front tip (head_xy); None: the same as ``friction`` (a uniform
+    floor)."""
 
     def row(self) -> list[float]:
         """The values of :data:`~learning.run_folder.METRIC_COLUMNS`, in that order: t_s, friction,
@@ -107,6 +111,8 @@ class Trainer:
             target_heading_rad=math.radians(self.target_deg),
         )
         self.system.set_friction(cfg.friction_schedule[0][1])
+        self.floor = FloorControl(self.system, cfg.floor_patches)
+        """The floor's patches and the changes asked for (:mod:`learning.floor`)."""
         self._pending_friction: list[tuple[float, str]] = []
         self._schedule = sorted(
             [(t, "friction", v) for t, v in cfg.friction_schedule[1:]]
@@ -219,6 +225,7 @@ class Trainer:
             self.log_event("friction_changed", friction=mu, previous=old, source=source)
             changed = True
         self._pending_friction.clear()
+        self.floor.apply(self.log_event)
         if changed:
             # The features (s1 relative to the target) must see the new target too.
             self._features = self._observe()
@@ -275,11 +282,12 @@ class Trainer:
         self._features = next_features
         s = self.system
         centroid = self._centroid
+        head_xy = (float(s.data.qpos[0]), float(s.data.qpos[1]))
         rec = StepRecord(
             t_s=self.sim_time_s,
             friction=s.friction,
             target_deg=self.target_deg,
-            head_xy=(float(s.data.qpos[0]), float(s.data.qpos[1])),
+            head_xy=head_xy,
             centroid_xy=(float(centroid[0]), float(centroid[1])),
             heading_rad=self._heading,
             features=next_features,
@@ -289,6 +297,7 @@ class Trainer:
             td_error=delta,
             value=value,
             weights=agent.weights.copy(),
+            head_friction=s.friction_under(*head_xy) if s.patches else None,
         )
         self.last = rec
         tr = math.radians(self.target_deg)
@@ -298,6 +307,8 @@ class Trainer:
         if folder is not None:
             if self.step_index % self.cfg.log_every == 0:
                 folder.add_row(rec.row(), flush=False)
+                if self.floor.ever_patched:
+                    folder.add_floor_row(FLOOR_COLUMNS, self.floor.row(rec.t_s, head_xy))
             pose = folder.pose
             if pose is not None:
                 mn = s.motoneurons() if pose.wants_motoneurons(self.step_index) else None

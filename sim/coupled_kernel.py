@@ -21,6 +21,7 @@ from llvmlite import binding as llvm_binding
 from numba import types as nb_types
 
 from sim import cpg as cpg_mod
+from sim.floor import wheel_frictions
 
 # Indices into the per-interval accumulator filled by the compiled step.
 ACC_HEAD_VX, ACC_HEAD_ABS_VY, ACC_TAU_SQ, ACC_HEAD_OFF, ACC_STEPS = range(5)
@@ -148,4 +149,26 @@ def interval_native(n_steps: int, model_address: int, data_address: int, *step_a
     ``data_address``, so mj_step's writes are what the next step reads."""
     for _ in range(n_steps):
         coupled_step(*step_args)
+        _MJ_STEP(model_address, data_address)
+
+
+@numba.njit(cache=True, nogil=True)
+def interval_native_floor(
+    n_steps: int,
+    model_address: int,
+    data_address: int,
+    table: np.ndarray,
+    wheel_geoms: np.ndarray,
+    geom_xpos: np.ndarray,
+    geom_friction: np.ndarray,
+    base_friction: float,
+    *step_args,
+) -> None:
+    """:func:`interval_native` on a floor with patches: before each ``mj_step``, every wheel's
+    friction is written from the floor under it (:func:`sim.floor.wheel_frictions`; ``table`` is
+    :func:`sim.floor.patch_table`'s, ``geom_xpos`` and ``geom_friction`` views into the same mjData
+    and mjModel)."""
+    for _ in range(n_steps):
+        coupled_step(*step_args)
+        wheel_frictions(table, wheel_geoms, geom_xpos, geom_friction, base_friction)
         _MJ_STEP(model_address, data_address)

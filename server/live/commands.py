@@ -13,6 +13,7 @@ from concurrent.futures import Future
 from dataclasses import dataclass, field
 
 from learning.config import RunConfig
+from sim.floor import Patch
 
 MAX_SPEED_FACTOR = 1000.0
 """Largest accepted real-time factor for paced speeds; above what one core can do anyway."""
@@ -53,6 +54,19 @@ class SetFriction(_CommandBase):
 
 
 @dataclass
+class ChangeFloor(_CommandBase):
+    """Change the floor's patches from the next control step on (:mod:`learning.floor`): ``add``
+    ``patch``; ``update`` patch ``patch_id`` with the fields in ``fields`` (the rest kept);
+    ``remove`` patch ``patch_id``; ``clear`` them all."""
+
+    op: str
+    patch: Patch | None = None
+    patch_id: int | None = None
+    fields: dict | None = None
+    source: str = "api"
+
+
+@dataclass
 class Pause(_CommandBase):
     """Stop stepping; the run stays open."""
 
@@ -81,5 +95,5 @@ class Shutdown(_CommandBase):
     """Wake the worker so it notices the stop event (sent at server shutdown)."""
 
 
-Command = SetFriction | Pause | Resume | SetSpeed | NewRun | Shutdown
+Command = SetFriction | ChangeFloor | Pause | Resume | SetSpeed | NewRun | Shutdown
 """Every command the worker takes."""

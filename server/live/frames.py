@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learning.training import BodyPose
+from learning.training import BodyPose, Trainer
 from sim.model import SnakeModelConfig
 
 
@@ -103,3 +103,15 @@ def make_frame(
         target_rad=math.radians(target_deg),
         friction=friction,
     )
+
+
+def live_frame(
+    trainer: Trainer, poses: PoseTrack, step_wall_s: float | None, now: float
+) -> tuple[Frame, bool]:
+    """The frame of ``trainer``'s run to show at wall time ``now``: between its last two steps'
+    ``poses`` while steps come ``step_wall_s`` apart (None, or a finished run: the pose now); and
+    whether another frame is due before the next step (the newest pose not reached yet)."""
+    between = poses.between(now, step_wall_s) if step_wall_s is not None and not trainer.finished else None
+    pose, reached = between if between is not None else (trainer.pose(), True)
+    t = trainer
+    return make_frame(t.run_id, t.sim_time_s, pose, t.cfg.system.model, t.target_deg, t.friction), not reached

@@ -26,6 +26,10 @@ class Publisher(Protocol):
     def trail(self, trail: TrailBuffer) -> None:
         """The head's path so far (a few times a second, when it grew)."""
 
+    def floor(self, patches: list[dict]) -> None:
+        """The live run's floor patches changed (each a table with its ``id``, in the order added;
+        [] for a uniform floor)."""
+
     def tick(self, now: float) -> None:
         """Every frame period (about 30 times a second), run or no run: the browsers that scrub a
         timeline of their own are drawn here (``now``: perf_counter)."""
@@ -41,6 +45,9 @@ class NullPublisher:
         pass
 
     def trail(self, trail: TrailBuffer) -> None:
+        pass
+
+    def floor(self, patches: list[dict]) -> None:
         pass
 
     def tick(self, now: float) -> None:

@@ -59,6 +59,20 @@ class FrictionChange(_Frozen):
     )
 
 
+class FloorPatch(_Frozen):
+    """One patch of the live run's floor (sim/floor.py's Patch, with its id)."""
+
+    id: int = Field(description="the patch's id in this run (its order: the last added wins)")
+    shape: str = Field(description='"rect" or "disc"')
+    x_m: float
+    y_m: float
+    size_x_m: float = Field(description="a rectangle's length along its own x axis (m)")
+    size_y_m: float = Field(description="a rectangle's length along its own y axis (m)")
+    angle_deg: float = Field(description="a rectangle's rotation (deg, counter-clockwise)")
+    radius_m: float = Field(description="a disc's radius (m)")
+    friction: float
+
+
 class Status(_Frozen):
     """The live run, as the worker last saw it (between two control steps)."""
 
@@ -81,6 +95,11 @@ class Status(_Frozen):
     seed: int | None = None
     real_time_factor: float = Field(0.0, description="sim seconds per wall second over the last 2 s")
     viewers: int = Field(0, description="browsers connected to the 3D view")
+    floor: list[FloorPatch] = Field(
+        default_factory=list, description="the floor's patches now, in the order added ([]: uniform)"
+    )
+    floor_version: int = Field(0, description="counts the floor's changes in this run")
+    head_friction: float | None = Field(None, description="the friction under the head now")
 
 
 CURVE_COLUMNS = (
@@ -180,7 +199,10 @@ def status_of(
             target_heading_deg=t.target_deg,
             failure=t.failure,
             seed=t.cfg.seed,
+            floor_version=t.floor.version,
         )
+        if t.floor.patches:
+            fields["floor"] = [FloorPatch.model_construct(**p) for p in t.floor.snapshot()]
         w = last.weights if last is not None else t.weights
         fields["weights"] = Weights.model_construct(w1=float(w[0]), w2=float(w[1]), w3=float(w[2]))
         if last is not None:
@@ -189,6 +211,7 @@ def status_of(
                 s1_deg=math.degrees(float(s[0])), s2_rad=float(s[1]), s3=float(s[2]), s4=float(s[3])
             )
             fields.update(
+                head_friction=last.head_friction or last.friction,
                 heading_deg=math.degrees(last.heading_rad),
                 reward=float(last.reward),
                 td_error=float(last.td_error),

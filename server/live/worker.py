@@ -13,7 +13,6 @@ keeps the loop near its headless speed.
 
 from __future__ import annotations
 
-import collections
 import logging
 import math
 import queue
@@ -26,12 +25,23 @@ from typing import Any, assert_never
 from learning.config import RunConfig
 from learning.states import RunState
 from learning.training import StepRecord, Trainer
-from server.live.commands import Command, CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed, Shutdown
-from server.live.frames import Frame, PoseTrack, make_frame
+from server.live.commands import (
+    ChangeFloor,
+    Command,
+    CommandError,
+    NewRun,
+    Pause,
+    Resume,
+    SetFriction,
+    SetSpeed,
+    Shutdown,
+)
+from server.live.frames import Frame, PoseTrack, live_frame
 from server.live.history import DownsampledHistory, TrailBuffer
+from server.live.interventions import FrictionChanges, change_floor
 from server.live.pacing import Pacer, RateMeter
 from server.live.publisher import NullPublisher, Publisher
-from server.live.status import CURVE_COLUMNS, Curves, FrictionChange, Status, curve_row, curves_of, status_of
+from server.live.status import CURVE_COLUMNS, Curves, Status, curve_row, curves_of, status_of
 from sim.coupled import NumericalFault
 
 log = logging.getLogger("snakecpg.server")
@@ -73,10 +83,9 @@ class TrainingWorker(threading.Thread):
         self._error: str | None = None
         self._force_step = False
         self._rate = RateMeter()
-        self._awaiting_step: list[tuple[SetFriction, FrictionChange]] = []
-        self.friction_latencies_s: collections.deque[float] = collections.deque(maxlen=200)
+        self._friction = FrictionChanges()
+        self.friction_latencies_s = self._friction.latencies_s
         """Wall time from each friction command's creation to the start of the step that applied it."""
-        self._last_friction: FrictionChange | None = None
         self.history = DownsampledHistory(len(CURVE_COLUMNS))
         self.trail = TrailBuffer()
         self._poses = PoseTrack()
@@ -85,6 +94,7 @@ class TrainingWorker(threading.Thread):
         self._curves = Curves(run_id=None, steps=0, columns={}, motoneurons_left=[], motoneurons_right=[])
         self.steps_done = 0
         self._published_trail_at = -1
+        self._published_floor: tuple[str, int] | None = None
         self._update_snapshot()
 
     # ------------------------------------------------------------------ other threads
@@ -206,20 +216,14 @@ class TrainingWorker(threading.Thread):
                 self._paused = False
                 self._reanchor()
                 return {"state": RunState.RUNNING}
-            case SetFriction(value=value, source=source):
-                t = self._running_trainer()
-                applies_at = t.request_friction(value, source=source)
-                info = FrictionChange(
-                    value=float(value), applies_at_s=round(applies_at, 6), source=source, applied=False
-                )
-                self._last_friction = info
-                if self._paused:
-                    return {**info.model_dump(), "run_id": t.run_id, "pending": True}
+            case SetFriction():
                 # Step at once instead of waiting for the pacing: the change reaches the physics within
                 # one step's compute time at every speed. The reply is sent after that step has begun.
-                self._force_step = True
-                self._awaiting_step.append((command, info))
-                return None
+                self._force_step = not self._paused
+                return self._friction.ask(self._running_trainer(), command, self._paused)
+            case ChangeFloor():
+                self._force_step = not self._paused  # reaches the physics within one step's compute
+                return change_floor(self._running_trainer(), command, self._paused)
             case _:
                 assert_never(command)
 
@@ -232,19 +236,13 @@ class TrainingWorker(threading.Thread):
         return t
 
     def _fail_pending(self, reason: str) -> None:
-        self._fail_awaiting(reason)
+        self._friction.fail_awaiting(reason)
         while True:
             try:
                 command = self.commands.get_nowait()
             except queue.Empty:
                 break
             command.fail(CommandError(reason))
-
-    def _fail_awaiting(self, reason: str) -> None:
-        """Answer the friction changes still waiting for their step with an error."""
-        for command, _ in self._awaiting_step:
-            command.fail(CommandError(reason))
-        self._awaiting_step.clear()
 
     # ------------------------------------------------------------------ runs
     def _start_run(self, cfg: RunConfig) -> bool:
@@ -268,7 +266,7 @@ class TrainingWorker(threading.Thread):
         self._paused = False
         self._starting = False
         self._error = None
-        self._last_friction = None
+        self._friction.last = None
         self._rate.clear()
         self._reanchor()
         self._poses.push(trainer.pose(), time.perf_counter())
@@ -290,7 +288,7 @@ class TrainingWorker(threading.Thread):
         except Exception as exc:  # a full disk must not take the server down
             log.exception("could not close run %s", t.run_id)
             self._error = f"could not finish the logs of {t.run_id}: {exc}"
-        self._fail_awaiting("the run ended before the change was applied")
+        self._friction.fail_awaiting("the run ended before the change was applied")
         self._update_snapshot()
         self._take_curves()
         log.info("run %s ended: %s", t.run_id, t.state)
@@ -300,7 +298,7 @@ class TrainingWorker(threading.Thread):
         t = self._trainer
         assert t is not None
         self._force_step = False
-        awaiting, self._awaiting_step = self._awaiting_step, []
+        awaiting = self._friction.take()
         try:
             rec = t.step()
         except NumericalFault:
@@ -314,15 +312,7 @@ class TrainingWorker(threading.Thread):
         if rec is not None:
             self._record(rec, now)
         # The pending friction changes were applied at the start of that step (Trainer._apply_events).
-        replies = []
-        for command, info in awaiting:
-            latency = now - command.created_s
-            self.friction_latencies_s.append(latency)
-            applied = info.model_copy(
-                update={"applied": True, "latency_ms": round(latency * 1e3, 3), "applied_monotonic_s": now}
-            )
-            self._last_friction = applied
-            replies.append((command, {**applied.model_dump(), "run_id": t.run_id}))
+        replies = self._friction.applied(awaiting, now, t.run_id)
         if t.finished:
             self._end_run(t.state)
         self._update_snapshot(rec)
@@ -331,7 +321,7 @@ class TrainingWorker(threading.Thread):
 
     def _record(self, rec: StepRecord, now: float) -> None:
         self.history.append(curve_row(rec))
-        self.trail.append(rec.head_xy[0], rec.head_xy[1], rec.friction)
+        self.trail.append(rec.head_xy[0], rec.head_xy[1], rec.head_friction or rec.friction)
         self._rate.add(now, rec.t_s)
         if self._interpolating():
             assert self._trainer is not None
@@ -353,7 +343,7 @@ class TrainingWorker(threading.Thread):
             paused=self._paused,
             pacer=self.pacer,
             error=self._error,
-            last_friction=self._last_friction,
+            last_friction=self._friction.last,
         )
         with self._lock:
             self._snapshot = snapshot
@@ -379,6 +369,11 @@ class TrainingWorker(threading.Thread):
                 if self._published_trail_at != self.steps_done:
                     self._published_trail_at = self.steps_done
                     self.publisher.trail(self.trail)
+                t = self._trainer
+                floor = (t.run_id, t.floor.version) if t is not None else None
+                if floor != self._published_floor:
+                    self._published_floor = floor
+                    self.publisher.floor(t.floor.snapshot() if t is not None else [])
         except Exception:  # a viewer problem must never stop training
             log.exception("publishing %s failed", what)
 
@@ -386,13 +381,6 @@ class TrainingWorker(threading.Thread):
         t = self._trainer
         if t is None or not self._frame_dirty:
             return None
-        between = None
-        if not t.finished and self._interpolating():
-            between = self._poses.between(now, self.pacer.wall_per_step_s(t.dt_s))
-        if between is not None:
-            pose, reached = between
-            self._frame_dirty = not reached
-        else:
-            pose = t.pose()
-            self._frame_dirty = False
-        return make_frame(t.run_id, t.sim_time_s, pose, t.cfg.system.model, t.target_deg, t.friction)
+        step_wall_s = self.pacer.wall_per_step_s(t.dt_s) if self._interpolating() else None
+        frame, self._frame_dirty = live_frame(t, self._poses, step_wall_s, now)
+        return frame

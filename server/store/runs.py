@@ -20,6 +20,7 @@ from learning.pose_log import whole_records
 from learning.run_folder import (
     CONFIG_FILE,
     EVENTS_FILE,
+    FLOOR_FILE,
     LOG_FILES,
     METRICS_FILE,
     PLOT_FILES,
@@ -36,11 +37,12 @@ from server.live.status import Status
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
 # The run folder's file names are learning.run_folder's: LOG_FILES can be downloaded one by one (and
 # bundle.zip holds them all, the pose log POSE_FILES cut at its last whole record while live).
-GROWING_FILES = (METRICS_FILE, EVENTS_FILE)
+GROWING_FILES = (METRICS_FILE, EVENTS_FILE, FLOOR_FILE)
 """The logs a live run is still appending to: served up to their last complete line."""
 BUNDLE_EXTRAS = PLOT_FILES
 MEDIA_TYPES = {
     METRICS_FILE: "text/csv",
+    FLOOR_FILE: "text/csv",
     EVENTS_FILE: "application/x-ndjson",
     CONFIG_FILE: "application/json",
     SUMMARY_FILE: "application/json",

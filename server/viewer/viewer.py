@@ -82,6 +82,9 @@ class ViserViewer:
         self.scene.trail(trail)
 
     # ------------------------------------------------------------------ timeline views
+    def floor(self, patches: list[dict]) -> None:
+        """The live run's floor changed (drawn by the scene; see server/live/publisher.py)."""
+
     def tick(self, now: float) -> None:
         """Draw every scrubbing browser's view at wall time ``now`` (about 30 times a second)."""
         views = {v.client.client_id: v for v in self.panel.views()}

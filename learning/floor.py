@@ -1,0 +1,214 @@
+"""A run's floor: its patches by id, the changes asked for while it runs, and what it logs.
+
+A :class:`FloorControl` belongs to one :class:`learning.training.Trainer`. The config's patches
+(``floor_patches``) get ids 0, 1, ...; each patch added later gets the next id. A change (add, update,
+remove, clear) is checked when asked for, against the floor as it will be once every change already
+asked for is applied, and is applied at the start of the next control step, where it is logged in
+events.jsonl as a ``floor_changed`` event (op, id, patch, source) that ``snakecpg replay`` applies
+again at the same sim time. While the floor has or had patches, each logged step also writes a row of
+:data:`FLOOR_COLUMNS` to floor.csv. What a crossing did is :mod:`learning.crossings`' (docs/floor.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING, Any
+
+from learning.config import ConfigError, check_friction, from_dict
+from sim.floor import MAX_PATCHES, Patch
+
+if TYPE_CHECKING:
+    from sim.coupled import CoupledSystem
+
+FLOOR_FILE = "floor.csv"
+FLOOR_COLUMNS = (
+    "t_s",
+    "head_friction",
+    "head_patch",
+    "wheels_on_patches",
+    "wheel_friction_min",
+    "wheel_friction_mean",
+    "wheel_friction_max",
+)
+"""Columns of floor.csv, one row per metrics.csv row while the floor has (or had) patches: the sim
+time; the friction under the head (the root, at the head's front tip, metrics.csv's head_x_m,
+head_y_m) and the id of the patch there (-1: the base floor); the share of the wheels whose contact
+lies on a patch; the least, mean and largest friction under the wheels."""
+OPS = ("add", "update", "remove", "clear")
+"""The changes a floor takes while a run goes."""
+PRESETS = {"ice": 0.05, "wet tiles": 0.2, "concrete": 1.0, "carpet": 2.0}
+"""Named frictions the page offers for a new patch."""
+
+
+class FloorError(ConfigError):
+    """A floor change that cannot be made: a bad patch, too many patches, an unknown id."""
+
+
+class UnknownPatch(FloorError):
+    """A change names a patch id the floor does not hold."""
+
+
+def patch_from(doc: Any, what: str = "patch") -> Patch:
+    """A :class:`Patch` from a table (the config's validator, its friction checked against the one
+    friction range); :class:`FloorError` naming the field otherwise."""
+    try:
+        patch = from_dict(Patch, doc, what)
+        check_friction(patch.friction)
+    except ConfigError as exc:
+        raise FloorError(str(exc) if what in str(exc) else f"{what}.friction: {exc}") from None
+    return patch
+
+
+class FloorControl:
+    """The floor of one run (see the module docstring). One thread calls every method."""
+
+    def __init__(self, system: CoupledSystem, patches: tuple[Patch, ...]) -> None:
+        self.system = system
+        self.patches: dict[int, Patch] = dict(enumerate(patches))
+        """The patches on the floor now, by id, in the order added (the last wins)."""
+        self._next = dict(self.patches)
+        """The patches once every pending change is applied."""
+        self._next_id = len(patches)
+        self._pending: list[dict[str, Any]] = []
+        self.ever_patched = bool(patches)
+        """Whether the floor has had a patch at any time of the run (floor.csv is written)."""
+        self._head_table_ids: list[int] = []
+        self.version = 0
+        """Counts the applied batches of changes (a viewer redraws the floor when it moves)."""
+        if patches:
+            self._lay()
+
+    # ------------------------------------------------------------ asking for changes
+    def request(
+        self, op: str, patch: Patch | None = None, patch_id: int | None = None, source: str = "user"
+    ) -> int | None:
+        """Ask for one change from the next control step on. ``add`` takes ``patch`` (returns its new
+        id); ``update`` takes ``patch_id`` and ``patch`` (its whole new form); ``remove`` takes
+        ``patch_id``; ``clear`` takes nothing. :class:`FloorError` if the change cannot be made
+        (:class:`UnknownPatch` for an id the floor will not hold), and nothing is changed."""
+        if op not in OPS:
+            raise FloorError(f"op: must be one of {', '.join(OPS)}, got {op!r}")
+        if op in ("add", "update"):
+            if not isinstance(patch, Patch):
+                raise FloorError(f"patch: {op} needs a patch")
+            try:
+                check_friction(patch.friction)
+            except ConfigError as exc:
+                raise FloorError(f"patch.friction: {exc}") from None
+        if op in ("update", "remove"):
+            self.upcoming(patch_id)
+        if op == "add":
+            if len(self._next) >= MAX_PATCHES:
+                raise FloorError(f"patches: the floor holds at most {MAX_PATCHES}")
+            patch_id = self._next_id
+            self._next_id += 1
+        change = {"op": op, "id": patch_id, "source": source}
+        if patch is not None and op in ("add", "update"):
+            change["patch"] = dataclasses.asdict(patch)
+        self._pending.append(change)
+        self.apply_change(self._next, change)
+        return patch_id
+
+    def upcoming(self, patch_id: int | None) -> Patch:
+        """The patch ``patch_id`` as it will be once the pending changes are applied;
+        :class:`UnknownPatch` if the floor will not hold it."""
+        if patch_id not in self._next:
+            raise UnknownPatch(f"patch {patch_id}: no such patch on the floor")
+        return self._next[patch_id]
+
+    def upcoming_patches(self) -> dict[int, Patch]:
+        """The patches by id once the pending changes are applied (a copy)."""
+        return dict(self._next)
+
+    @staticmethod
+    def apply_change(patches: dict[int, Patch], change: dict[str, Any]) -> None:
+        """Apply one change (a floor_changed event's op, id, patch) to ``patches`` (by id)."""
+        op = change["op"]
+        if op == "clear":
+            patches.clear()
+        elif op == "remove":
+            patches.pop(change["id"], None)
+        else:
+            patches[change["id"]] = Patch(**change["patch"])
+
+    def replay(self, change: dict[str, Any]) -> None:
+        """Ask again for a change recorded in events.jsonl (its ``op``, ``id``, ``patch``): the ids a
+        replay hands out are the original's, as the changes come in the same order."""
+        patch = Patch(**change["patch"]) if change.get("patch") else None
+        new_id = self.request(
+            change["op"], patch, change.get("id"), source=f"replay of {change.get('source')}"
+        )
+        if change["op"] == "add" and new_id != change.get("id"):
+            raise FloorError(f"replay: patch id {new_id} where the run had {change.get('id')}")
+
+    # ------------------------------------------------------------ applying them
+    def apply(self, log_event) -> bool:
+        """Apply the pending changes (at the start of a control step), logging each with
+        ``log_event("floor_changed", **change)``; True if there were any."""
+        if not self._pending:
+            return False
+        for change in self._pending:
+            self.apply_change(self.patches, change)
+            log_event("floor_changed", **change, patches=len(self.patches))
+        self._pending.clear()
+        self._lay()
+        self.version += 1
+        return True
+
+    def _lay(self) -> None:
+        self.system.set_patches(tuple(self.patches.values()))
+        self._head_table_ids = list(self.patches)
+        self.ever_patched = self.ever_patched or bool(self.patches)
+
+    # ------------------------------------------------------------ what it logs
+    def row(self, t_s: float, head_xy: tuple[float, float]) -> list[float]:
+        """The values of :data:`FLOOR_COLUMNS` now."""
+        s = self.system
+        k = s.patch_under(*head_xy)
+        wheels = s.wheel_friction()
+        return [
+            t_s,
+            s.friction_under(*head_xy),
+            float(self._head_table_ids[k] if k >= 0 else -1),
+            s.wheels_on_patches(),
+            float(wheels.min()),
+            float(wheels.mean()),
+            float(wheels.max()),
+        ]
+
+    def snapshot(self) -> list[dict[str, Any]]:
+        """The patches on the floor now, each as its table with its ``id``, in the order added."""
+        return [{"id": k, **dataclasses.asdict(p)} for k, p in self.patches.items()]
+
+
+def floor_history(config_patches: tuple[Patch, ...], events: list[dict[str, Any]]) -> list[tuple[float, list]]:
+    """The floor of a run through time, from its config's patches and its events.jsonl: (sim time
+    s, the patches from then on, each a table with its ``id``) for the start and after each batch of
+    ``floor_changed`` events (the changes of one step come as one entry)."""
+    patches = dict(enumerate(config_patches))
+    out: list[tuple[float, list]] = [(0.0, _tables(patches))]
+    for e in events:
+        if e.get("event") != "floor_changed":
+            continue
+        FloorControl.apply_change(patches, e)
+        entry = (float(e["t_s"]), _tables(patches))
+        if out[-1][0] == entry[0]:
+            out[-1] = entry
+        else:
+            out.append(entry)
+    return out
+
+
+def floor_at(history: list[tuple[float, list]], t_s: float) -> list[dict[str, Any]]:
+    """The patches on the floor at sim time ``t_s`` in a :func:`floor_history` (a change logged at a
+    step's start time is on the floor for that step and after)."""
+    current = history[0][1] if history else []
+    for start, patches in history:
+        if start > t_s + 1e-9:
+            break
+        current = patches
+    return current
+
+
+def _tables(patches: dict[int, Patch | dict]) -> list[dict[str, Any]]:
+    return [{"id": k, **(dataclasses.asdict(p) if isinstance(p, Patch) else p)} for k, p in patches.items()]

@@ -1,0 +1,210 @@
+"""Friction in space: patches on the floor, each with a friction of its own, under the snake's wheels.
+
+A floor is the base friction (the run's, changed in time by its schedule) plus an ordered list of
+:class:`Patch` es, rectangles and discs in world coordinates. The friction at a point is that of the
+last patch containing it (the one added last wins where they overlap), else the base.
+:func:`patch_table` packs the patches into the array the compiled kernels read; :func:`friction_at`
+(numba) and :func:`frictions_at` (numpy, many points) look a point up in it.
+
+How the physics uses it (:class:`sim.coupled.CoupledSystem`, docs/floor.md): while the floor has
+patches, every wheel geom outranks the floor in contact ``priority`` and carries its own friction
+coefficient, written before every physics step from the floor under the wheel's centre (where its
+contact is: one contact per cambered wheel, two 3 mm either side of it for capsule wheels), so a
+snake half on ice has half its wheels slipping. The positions used are the ones MuJoCo computed in
+the step before (2 ms old, under 1 mm of travel). Without patches nothing of this runs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+SHAPES = ("rect", "disc")
+"""The patch shapes: a rectangle (centre, size, rotation) and a disc (centre, radius)."""
+MAX_PATCHES = 64
+"""Most patches a floor holds (the cost bound: docs/floor.md#cost)."""
+MAX_PATCH_SIZE_M = 2000.0
+"""Largest side of a rectangle and largest diameter of a disc (m)."""
+MAX_PATCH_CENTRE_M = 10000.0
+"""Largest |x| or |y| of a patch's centre (m)."""
+
+# Columns of the patch table (one row per patch, in the order added).
+COL_SHAPE, COL_X, COL_Y, COL_COS, COL_SIN, COL_HALF_X, COL_HALF_Y, COL_MU = range(8)
+N_COLS = 8
+
+
+@dataclass(frozen=True)
+class Patch:
+    """One patch of floor with its own friction, in world coordinates (the snake starts at the
+    origin heading along the target)."""
+
+    shape: str = "rect"
+    """"rect" (uses size_x_m, size_y_m, angle_deg) or "disc" (uses radius_m)."""
+    x_m: float = 0.0
+    """x of the centre (m)."""
+    y_m: float = 0.0
+    """y of the centre (m)."""
+    size_x_m: float = 1.0
+    """A rectangle's full length along its own x axis, before rotation (m)."""
+    size_y_m: float = 1.0
+    """A rectangle's full length along its own y axis, before rotation (m)."""
+    angle_deg: float = 0.0
+    """A rectangle's rotation, counter-clockwise about +z (deg)."""
+    radius_m: float = 0.5
+    """A disc's radius (m)."""
+    friction: float = 1.0
+    """Coulomb friction coefficient of wheels on this patch (the run's friction range)."""
+
+    def __post_init__(self) -> None:
+        if self.shape not in SHAPES:
+            raise ValueError(f"shape: must be one of {', '.join(SHAPES)}, got {self.shape!r}")
+        for name in ("x_m", "y_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and abs(value) <= MAX_PATCH_CENTRE_M):
+                raise ValueError(
+                    f"{name}: must be finite and within +-{MAX_PATCH_CENTRE_M:g} m, got {value!r}"
+                )
+        for name, most in (
+            ("size_x_m", MAX_PATCH_SIZE_M),
+            ("size_y_m", MAX_PATCH_SIZE_M),
+            ("radius_m", MAX_PATCH_SIZE_M / 2),
+        ):
+            value = getattr(self, name)
+            if not (value > 0 and value <= most):
+                raise ValueError(f"{name}: must be > 0 and <= {most:g} m, got {value!r}")
+        if not math.isfinite(self.angle_deg):
+            raise ValueError(f"angle_deg: must be finite, got {self.angle_deg!r}")
+        if not (self.friction > 0 and math.isfinite(self.friction)):
+            raise ValueError(f"friction: must be a positive finite number, got {self.friction!r}")
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether the point (x, y) (m) lies on this patch (its edge included)."""
+        return friction_at(x, y, patch_table([self]), -1.0) != -1.0
+
+    def text(self) -> str:
+        """This patch in the text form :func:`parse_patches` reads."""
+        if self.shape == "disc":
+            return f"disc x={self.x_m:g} y={self.y_m:g} r={self.radius_m:g} mu={self.friction:g}"
+        angle = f" angle={self.angle_deg:g}" if self.angle_deg else ""
+        return (
+            f"rect x={self.x_m:g} y={self.y_m:g} w={self.size_x_m:g} h={self.size_y_m:g}{angle} "
+            f"mu={self.friction:g}"
+        )
+
+
+_TEXT_KEYS = {
+    "x": "x_m",
+    "y": "y_m",
+    "w": "size_x_m",
+    "h": "size_y_m",
+    "angle": "angle_deg",
+    "r": "radius_m",
+    "mu": "friction",
+}
+"""The text form's keys and the :class:`Patch` fields they set."""
+_SHAPE_KEYS = {"rect": {"x", "y", "w", "h", "angle", "mu"}, "disc": {"x", "y", "r", "mu"}}
+
+
+def parse_patches(text: str) -> tuple[dict[str, object], ...]:
+    """Patches from text, ``;``-separated: ``"rect x=40 y=0 w=20 h=400 mu=0.05; disc x=5 y=3 r=2
+    mu=2"`` (``angle=DEG`` optional for a rectangle; every other key required). Returns one table
+    per patch (validated as :class:`Patch` by the config's validator); ValueError naming the patch
+    otherwise."""
+    out = []
+    for i, part in enumerate(p for p in text.split(";") if p.strip()):
+        words = part.split()
+        shape = words[0]
+        if shape not in _SHAPE_KEYS:
+            raise ValueError(f"[{i}]: starts with the shape, one of {', '.join(SHAPES)}; got {shape!r}")
+        doc: dict[str, object] = {"shape": shape}
+        for word in words[1:]:
+            key, sep, value = word.partition("=")
+            if not sep or key not in _SHAPE_KEYS[shape]:
+                keys = ", ".join(sorted(_SHAPE_KEYS[shape]))
+                raise ValueError(f"[{i}]: a {shape} takes {keys} as key=value, got {word!r}")
+            try:
+                doc[_TEXT_KEYS[key]] = float(value)
+            except ValueError:
+                raise ValueError(f"[{i}]: {key}: not a number: {value!r}") from None
+        missing = sorted(_SHAPE_KEYS[shape] - {"angle"} - {k for k, f in _TEXT_KEYS.items() if f in doc})
+        if missing:
+            raise ValueError(f"[{i}]: a {shape} needs {', '.join(missing)}")
+        out.append(doc)
+    return tuple(out)
+
+
+def patch_table(patches: Sequence[Patch]) -> np.ndarray:
+    """The patches as the kernels' array, shape (n, :data:`N_COLS`), in order: shape (0 rect,
+    1 disc), centre x, y (m), cos and sin of the rotation, half sizes (m; a disc: radius, radius^2),
+    friction."""
+    table = np.zeros((len(patches), N_COLS))
+    for i, p in enumerate(patches):
+        if p.shape == "rect":
+            a = math.radians(p.angle_deg)
+            table[i] = (
+                0.0,
+                p.x_m,
+                p.y_m,
+                math.cos(a),
+                math.sin(a),
+                p.size_x_m / 2,
+                p.size_y_m / 2,
+                p.friction,
+            )
+        else:
+            table[i] = (1.0, p.x_m, p.y_m, 1.0, 0.0, p.radius_m, p.radius_m * p.radius_m, p.friction)
+    return table
+
+
+@numba.njit(cache=True, nogil=True)
+def friction_at(x: float, y: float, table: np.ndarray, base: float) -> float:
+    """The friction at (x, y) (m): the last patch of ``table`` (:func:`patch_table`) holding the
+    point, else ``base``."""
+    for k in range(table.shape[0] - 1, -1, -1):
+        dx = x - table[k, COL_X]
+        dy = y - table[k, COL_Y]
+        if table[k, COL_SHAPE] == 0.0:
+            c = table[k, COL_COS]
+            s = table[k, COL_SIN]
+            if abs(dx * c + dy * s) <= table[k, COL_HALF_X] and abs(-dx * s + dy * c) <= table[k, COL_HALF_Y]:
+                return table[k, COL_MU]
+        elif dx * dx + dy * dy <= table[k, COL_HALF_Y]:
+            return table[k, COL_MU]
+    return base
+
+
+@numba.njit(cache=True, nogil=True)
+def patch_index_at(x: float, y: float, table: np.ndarray) -> int:
+    """Index into ``table`` of the patch that sets the friction at (x, y), or -1 (the base)."""
+    for k in range(table.shape[0] - 1, -1, -1):
+        dx = x - table[k, COL_X]
+        dy = y - table[k, COL_Y]
+        if table[k, COL_SHAPE] == 0.0:
+            c = table[k, COL_COS]
+            s = table[k, COL_SIN]
+            if abs(dx * c + dy * s) <= table[k, COL_HALF_X] and abs(-dx * s + dy * c) <= table[k, COL_HALF_Y]:
+                return k
+        elif dx * dx + dy * dy <= table[k, COL_HALF_Y]:
+            return k
+    return -1
+
+
+@numba.njit(cache=True, nogil=True)
+def wheel_frictions(
+    table: np.ndarray, wheel_geoms: np.ndarray, geom_xpos: np.ndarray, geom_friction: np.ndarray, base: float
+) -> None:
+    """Write each wheel geom's sliding friction (``geom_friction[g, 0]``) from the floor under its
+    centre (``geom_xpos[g]``): what a physics step's contacts use while the wheels outrank the floor."""
+    for i in range(wheel_geoms.shape[0]):
+        g = wheel_geoms[i]
+        geom_friction[g, 0] = friction_at(geom_xpos[g, 0], geom_xpos[g, 1], table, base)
+
+
+def frictions_at(points: np.ndarray, table: np.ndarray, base: float) -> np.ndarray:
+    """The friction at each of ``points`` (shape (n, 2), m)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    return np.array([friction_at(float(x), float(y), table, base) for x, y in points])
