@@ -9,6 +9,10 @@
 (c) the full training loop: CPG + muscle law + physics + features + learner + metrics.csv logging
     + the pose log; (c0) the same without the pose log (``pose_log`` off): (c)/(c0) is what the
     pose log costs.
+(cF) (c) on the largest floor allowed, built to cost the most: :data:`sim.floor.MAX_PATCHES` patches,
+    the first one under the whole path with the base's friction (so the physics is (c)'s bit for bit)
+    and the others where the snake never goes, so each wheel's look-up tests every patch, before
+    every physics step: (cF)/(c) is what friction in space costs at most (docs/floor.md#cost).
 (a'*), (c*): (a') and (c) with the other wheel model (``system.model.wheel_model``: "capsule", two
     contacts per wheel, against "cambered", one), so one run compares the two models' costs.
 
@@ -30,6 +34,16 @@ from learning.config import RunConfig
 from learning.training import Trainer
 from sim.coupled import CoupledSystem
 from sim.cpg import CPG
+from sim.floor import MAX_PATCHES, Patch
+
+
+def costliest_floor(base_friction: float) -> tuple[Patch, ...]:
+    """:data:`MAX_PATCHES` patches that make each look-up test all of them, and change nothing: one
+    under the whole path (added first, so tested last) with ``base_friction``, the others far off."""
+    far = tuple(
+        Patch("disc", 5000.0 + 10.0 * k, 5000.0, radius_m=1.0, friction=0.05) for k in range(MAX_PATCHES - 1)
+    )
+    return (Patch("rect", 0.0, 0.0, size_x_m=2000.0, size_y_m=2000.0, friction=base_friction), *far)
 
 
 def _pin_to_one_core() -> int | None:
@@ -114,8 +128,9 @@ def run_bench(cfg: RunConfig | None = None, sim_s: float = 20.0, repeats: int = 
         "training": np.inf,
         "training_no_pose": np.inf,
     }
-    best["physics_crawl_other"] = best["training_other"] = np.inf
+    best["physics_crawl_other"] = best["training_other"] = best["training_floor"] = np.inf
     no_pose = replace(cfg, pose_log=False)
+    floored = replace(cfg, floor_patches=costliest_floor(cfg.friction_schedule[0][1]))
     model = cfg.system.model
     other_wheels = OTHER_WHEELS[model.wheel_model]
     other = replace(cfg, system=replace(cfg.system, model=replace(model, wheel_model=other_wheels)))
@@ -126,12 +141,14 @@ def run_bench(cfg: RunConfig | None = None, sim_s: float = 20.0, repeats: int = 
         _time_physics(cfg, 0.2)
         _time_cpg(cfg, 0.2)
         time_training(cfg, 0.5, runs_dir)
+        time_training(floored, 0.5, runs_dir)
         for _ in range(repeats):
             best["physics"] = min(best["physics"], _time_physics(cfg, sim_s))
             best["physics_crawl"] = min(best["physics_crawl"], _time_physics_replay(cfg, ctrls))
             best["cpg"] = min(best["cpg"], _time_cpg(cfg, sim_s))
             best["training"] = min(best["training"], time_training(cfg, sim_s, runs_dir))
             best["training_no_pose"] = min(best["training_no_pose"], time_training(no_pose, sim_s, runs_dir))
+            best["training_floor"] = min(best["training_floor"], time_training(floored, sim_s, runs_dir))
             crawl_other = _time_physics_replay(other, other_ctrls)
             best["physics_crawl_other"] = min(best["physics_crawl_other"], crawl_other)
             best["training_other"] = min(best["training_other"], time_training(other, sim_s, runs_dir))
@@ -153,6 +170,9 @@ def run_bench(cfg: RunConfig | None = None, sim_s: float = 20.0, repeats: int = 
         "training_rtf": sim_s / best["training"],
         "training_no_pose_log_rtf": sim_s / best["training_no_pose"],
         "pose_log_cost": best["training"] / best["training_no_pose"] - 1.0,
+        "training_floor_rtf": sim_s / best["training_floor"],
+        "floor_patches": MAX_PATCHES,
+        "floor_cost": best["training_floor"] / best["training"] - 1.0,
         "training_over_physics": best["training"] / best["physics"],
         "training_over_crawl_physics": best["training"] / best["physics_crawl"],
         "cpg_over_physics": best["cpg"] / best["physics"],
@@ -178,6 +198,8 @@ def format_bench(result: dict) -> str:
         f"{'(c) full training loop + logging':<34}{us['training']:>14,.0f}{result['training_rtf']:>13.1f}",
         f"{'(c0) the same, no pose log':<34}{us['training_no_pose']:>14,.0f}"
         f"{result['training_no_pose_log_rtf']:>13.1f}",
+        f"{'(cF) (c), ' + str(result['floor_patches']) + ' patches, costliest':<34}"
+        f"{us['training_floor']:>14,.0f}{result['training_floor_rtf']:>13.1f}",
         f"{'(a' + chr(39) + '*) the same, ' + result['other_wheel_model'] + ' wheels':<34}"
         f"{us['physics_crawl_other']:>14,.0f}{result['physics_crawl_other_rtf']:>13.1f}",
         f"{'(c*) the same, ' + result['other_wheel_model'] + ' wheels':<34}"
@@ -192,5 +214,6 @@ def format_bench(result: dict) -> str:
         f"training speed-up over {result['other_wheel_model']} wheels (c*)/(c) = "
         f"{result['training_speedup_over_other']:.3f}",
         f"pose log cost (c)/(c0) - 1 = {100 * result['pose_log_cost']:+.1f} %",
+        f"floor cost, {result['floor_patches']} patches (cF)/(c) - 1 = {100 * result['floor_cost']:+.1f} %",
     ]
     return "\n".join(lines)

@@ -181,7 +181,9 @@ class FloorControl:
         return [{"id": k, **dataclasses.asdict(p)} for k, p in self.patches.items()]
 
 
-def floor_history(config_patches: tuple[Patch, ...], events: list[dict[str, Any]]) -> list[tuple[float, list]]:
+def floor_history(
+    config_patches: tuple[Patch, ...], events: list[dict[str, Any]]
+) -> list[tuple[float, list]]:
     """The floor of a run through time, from its config's patches and its events.jsonl: (sim time
     s, the patches from then on, each a table with its ``id``) for the start and after each batch of
     ``floor_changed`` events (the changes of one step come as one entry)."""

@@ -87,6 +87,16 @@ FLUSH_INTERVAL_S = 0.5
 """metrics.csv is flushed to disk at least this often (wall time)."""
 
 
+def peak_rss_mb() -> float | None:
+    """Peak resident memory of this process so far (MB), where the platform reports it."""
+    try:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+    except (ImportError, OSError):
+        return None
+
+
 def package_versions() -> dict[str, str]:
     """Versions of the packages that decide the numbers."""
     out = {"python": platform.python_version()}

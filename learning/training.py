@@ -23,23 +23,14 @@ from learning import features as feat
 from learning import phases
 from learning.agent import ActorCritic
 from learning.config import RunConfig, check_friction
+from learning.crossings import run_crossings
 from learning.floor import FLOOR_COLUMNS, FloorControl
 from learning.phases import PhaseStats
-from learning.run_folder import RunFolder, config_document, new_run_id
+from learning.run_folder import RunFolder, config_document, new_run_id, peak_rss_mb
 from learning.states import RunState
 from sim.coupled import CoupledSystem, NumericalFault
 
 log = logging.getLogger("snakecpg")
-
-
-def _peak_rss_mb() -> float | None:
-    """Peak resident memory of this process so far (MB), where the platform reports it."""
-    try:
-        import resource
-
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
-    except (ImportError, OSError):
-        return None
 
 
 @dataclass
@@ -340,7 +331,7 @@ class Trainer:
             "sim_time_s": round(self.sim_time_s, 6),
             "wall_time_s": wall,
             "real_time_factor": self.sim_time_s / wall if wall > 0 else None,
-            "peak_rss_mb": _peak_rss_mb(),
+            "peak_rss_mb": peak_rss_mb(),
             "phases": [p.summary() for p in self.phases if p.end_s > p.start_s],
         }
 
@@ -355,6 +346,9 @@ class Trainer:
             self.state = RunState(state)
         summary = self.summary()
         if self.folder is not None:
+            if self.floor.ever_patched:  # what each crossing did (learning/crossings.py)
+                self.folder.flush()
+                summary["floor_crossings"] = run_crossings(self.folder.path)
             self.log_event("run_ended", state=self.state, sim_time_s=summary["sim_time_s"])
             self.folder.close(summary)
             if self.plots:

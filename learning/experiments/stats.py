@@ -72,6 +72,8 @@ def experiment_report(folder: str | Path) -> dict[str, Any]:
         row["phases"] = [
             _phase_row(finished, i) for i in range(min((len(s["phases"]) for s in finished), default=0))
         ]
+        if any(s.get("floor_crossings") for s in finished):
+            row["crossings"] = crossing_rows(finished)
         out_cells.append(row)
     total_k = sum(c.get("successes", 0) for c in out_cells)
     total_n = sum(c["n_done"] for c in out_cells)
@@ -106,6 +108,51 @@ def _phase_row(finished: list[dict[str, Any]], i: int) -> dict[str, Any]:
     }
 
 
+CROSSING_MEASURES = (
+    ("before", "heading_error_deg"),
+    ("on", "heading_error_deg"),
+    ("after", "heading_error_deg"),
+    ("before", "speed_mps"),
+    ("on", "speed_mps"),
+    ("after", "speed_mps"),
+    ("", "max_heading_error_deg"),
+    ("", "lateral_shift_m"),
+    ("", "heading_recovery_s"),
+    ("", "speed_recovery_s"),
+)
+"""What the report gives of each crossing, over seeds: (window, measure) of learning/crossings.py."""
+
+
+def crossing_rows(finished: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per patch, the first crossing of it in each finished run (``floor_crossings`` of their
+    summaries): how many runs crossed it and left it, how many recovered their heading, and the mean
+    of each of :data:`CROSSING_MEASURES` with its 95 % bootstrap interval over the runs."""
+    by_patch: dict[int, list[dict[str, Any]]] = {}
+    for s in finished:
+        seen = set()
+        for c in s.get("floor_crossings") or []:
+            if c["patch"] not in seen:
+                seen.add(c["patch"])
+                by_patch.setdefault(c["patch"], []).append(c)
+    rows = []
+    for patch, items in sorted(by_patch.items()):
+        row: dict[str, Any] = {
+            "patch": patch,
+            "friction": items[0]["friction"],
+            "crossed": len(items),
+            "left": sum(1 for c in items if c["t_exit_s"] is not None),
+            "heading_recovered": sum(1 for c in items if c["heading_recovery_s"] is not None),
+            "t_enter_s_mean": _mean([c["t_enter_s"] for c in items]),
+        }
+        for window, name in CROSSING_MEASURES:
+            values = [(c[window] or {}).get(name) if window else c[name] for c in items]
+            key = f"{window}_{name}" if window else name
+            row[key] = _mean(values)
+            row[f"{key}_ci95"] = list(bootstrap_interval(values))
+        rows.append(row)
+    return rows
+
+
 def _mean(values: list[float | None]) -> float | None:
     x = [v for v in values if v is not None and math.isfinite(v)]
     return float(np.mean(x)) if x else None
@@ -133,11 +180,42 @@ def format_report(report: dict[str, Any]) -> str:
                 f"speed {_fmt(p['forward_speed_mps_mean'], 3)} m/s [{v_lo:.3f}, {v_hi:.3f}]  "
                 f"w " + " ".join(f"{m:+.4f}+-{s:.4f}" for m, s in zip(w, sd, strict=True))
             )
+        for x in c.get("crossings", []):
+            lines.append(
+                f"  patch {x['patch']} (mu {x['friction']:g}): crossed {x['crossed']}, left {x['left']}, "
+                f"heading recovered {x['heading_recovered']}; entered at {_fmt(x['t_enter_s_mean'])} s"
+            )
+            for what, unit, digits in (("heading_error_deg", "deg", 1), ("speed_mps", "m/s", 3)):
+                lines.append(
+                    f"    {what:<18}"
+                    + "  ".join(
+                        f"{w} {_fmt(x[f'{w}_{what}'], digits)} {_ci(x[f'{w}_{what}_ci95'], digits)}"
+                        for w in ("before", "on", "after")
+                    )
+                    + f" {unit}"
+                )
+            lines.append(
+                "    "
+                + "  ".join(
+                    f"{name} {_fmt(x[name], 1)} {_ci(x[name + '_ci95'], 1)}"
+                    for name in (
+                        "max_heading_error_deg",
+                        "lateral_shift_m",
+                        "heading_recovery_s",
+                        "speed_recovery_s",
+                    )
+                )
+            )
     if report.get("successes") is not None:
         lo, hi = report["success_ci95"]
         done = sum(c["n_done"] for c in report["cells"])
         lines.append(f"all: success {report['successes']}/{done} (95% CI {lo:.2f}-{hi:.2f})")
     return "\n".join(lines)
+
+
+def _ci(interval: list[float], digits: int) -> str:
+    lo, hi = interval
+    return "[-]" if not (math.isfinite(lo) and math.isfinite(hi)) else f"[{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def _fmt(value: float | None, digits: int = 1) -> str:

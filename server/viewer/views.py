@@ -4,6 +4,9 @@ A browser's viser view connects with a view key in its websocket path (``ws://ho
 the page makes a random key per tab). ``PUT /api/views/<key>`` sets what that view shows (the live
 run, or run R at time t, paused or playing at x1 / x10), :class:`ViewRegistry` keeps it, and the
 viewer (:mod:`server.viewer.viewer`) draws it into that browser's scene only.
+
+``PUT /api/views/<key>/placing`` sets the patch a click on the floor of that view places (its shape,
+size and friction; :mod:`server.viewer.placing`), kept here too.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ class ViewRegistry:
         self.max_views = max_views
         self._states: collections.OrderedDict[str, ViewState] = collections.OrderedDict()
         self._connected: collections.Counter[str] = collections.Counter()
+        self._placing: collections.OrderedDict[str, dict] = collections.OrderedDict()
         self._lock = threading.Lock()
 
     def set(self, state: ViewState) -> ViewState:
@@ -84,6 +88,24 @@ class ViewRegistry:
     def connected(self, key: str) -> bool:
         with self._lock:
             return self._connected.get(key, 0) > 0
+
+    def set_placing(self, key: str, template: dict | None) -> None:
+        """What a click on the floor of view ``key`` places: a patch's fields but its centre (shape,
+        sizes in m, angle in deg, friction), or None: clicks place nothing."""
+        with self._lock:
+            if template is None:
+                self._placing.pop(key, None)
+                return
+            self._placing[key] = dict(template)
+            self._placing.move_to_end(key)
+            while len(self._placing) > self.max_views:
+                self._placing.popitem(last=False)
+
+    def placing(self, key: str) -> dict | None:
+        """The patch template clicks in view ``key`` place (a copy), or None."""
+        with self._lock:
+            template = self._placing.get(key)
+            return dict(template) if template is not None else None
 
 
 def view_key_from_path(path: str | None) -> str | None:
