@@ -7,7 +7,8 @@ serve``: one uvicorn worker, no reload; Ctrl-C / SIGTERM end the current run's l
 
 Safety: both servers bind 127.0.0.1 by default. On any other host the server refuses to start
 without a token (``--token`` or the ``SNAKECPG_TOKEN`` environment variable); with a token every
-state-changing request needs ``Authorization: Bearer <token>`` and viser's controls are left out.
+state-changing request needs ``Authorization: Bearer <token>`` and viser's controls are left out
+(clicking the floor in the 3D view places patches only on a server without a token).
 """
 
 from __future__ import annotations
@@ -158,6 +159,9 @@ def create_app(settings: Settings) -> FastAPI:
             speed=settings.speed,
             plots=settings.plots,
         )
+        if not settings.token:
+            # viser has no login: clicks in the 3D view may change the floor only without a token.
+            viewer.place_by_click(worker.submit)
         shared.viewer_count = lambda: viewer.n_clients
         shared.worker = worker
         app.state.viser = viser_server

@@ -275,6 +275,9 @@ class CoupledSystem:
         takes effect at the next physics step. With patches, each wheel outranks the floor in contact
         priority and takes the friction under it before every step (:mod:`sim.floor`); without, the
         floor's friction alone sets every contact's, as on a uniform floor."""
+        for p in patches:
+            if not (p.friction > 0 and math.isfinite(p.friction)):
+                raise ValueError(f"friction: must be a positive finite number, got {p.friction!r}")
         self.patches = tuple(patches)
         self._floor_table = patch_table(self.patches)
         m = self.model

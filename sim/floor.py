@@ -57,7 +57,8 @@ class Patch:
     radius_m: float = 0.5
     """A disc's radius (m)."""
     friction: float = 1.0
-    """Coulomb friction coefficient of wheels on this patch (the run's friction range)."""
+    """Coulomb friction coefficient of wheels on this patch, in the run's friction range
+    (``learning.config.Friction``)."""
 
     def __post_init__(self) -> None:
         if self.shape not in SHAPES:
@@ -78,8 +79,8 @@ class Patch:
                 raise ValueError(f"{name}: must be > 0 and <= {most:g} m, got {value!r}")
         if not math.isfinite(self.angle_deg):
             raise ValueError(f"angle_deg: must be finite, got {self.angle_deg!r}")
-        if not (self.friction > 0 and math.isfinite(self.friction)):
-            raise ValueError(f"friction: must be a positive finite number, got {self.friction!r}")
+        # The friction's range is the run's (learning.config.Friction, checked where a config or a
+        # change is validated); the physics checks only that it is a friction (set_patches).
 
     def contains(self, x: float, y: float) -> bool:
         """Whether the point (x, y) (m) lies on this patch (its edge included)."""

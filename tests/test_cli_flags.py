@@ -14,6 +14,7 @@ import pytest
 from learning.config import ConfigError
 from learning.config_schema import config_fields
 from server.cli import build_config, join_negative_values, make_parser
+from sim.floor import Patch
 
 
 @functools.cache
@@ -61,6 +62,10 @@ def candidates(field) -> list[tuple[list[str], typing.Any]]:
         return [([name, "0.001,-0.002,0.05"], (0.001, -0.002, 0.05))]
     if ann == tuple[tuple[float, float], ...]:
         return [([name, "0:0.5,10:0.2"], ((0.0, 0.5), (10.0, 0.2))), ([name, "0:30"], ((0.0, 30.0),))]
+    if ann == tuple[Patch, ...]:
+        text = "rect x=40 y=0 w=20 h=400 angle=10 mu=0.05; disc x=-3 y=2 r=1.5 mu=2"
+        rect = Patch("rect", 40.0, 0.0, size_x_m=20.0, size_y_m=400.0, angle_deg=10.0, friction=0.05)
+        return [([name, text], (rect, Patch("disc", -3.0, 2.0, radius_m=1.5, friction=2.0)))]
     if ann is str:  # the text fields' values (a field refuses the others')
         texts = ("elliptic", "pyramidal", "capsule", "cambered", "paper", "paired")
         return [([name, v], v) for v in texts if v != default]

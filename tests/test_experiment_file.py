@@ -480,6 +480,7 @@ def test_the_pool_gives_results_in_order_or_as_they_finish():
 
 # ---------------------------------------------------------------------- one owner per name
 RUN_FOLDER_NAMES = {
+    "floor.csv",
     "config.json",
     "metrics.csv",
     "events.jsonl",

@@ -25,6 +25,14 @@ FIELDS = [
     "initial_heading_deg",
     "learner",
     "system",
+    "floor_patches",
+    "shape",
+    "x_m",
+    "y_m",
+    "size_x_m",
+    "radius_m",
+    "angle_deg",
+    "friction",
     "bogus",
 ]
 NASTY = [
@@ -47,6 +55,10 @@ NASTY = [
     "",
     "0:1.0,1000:0.1",
     "0:-1",
+    "disc",
+    "rect",
+    "disc x=1 y=1 r=1 mu=0.05",
+    "rect x=0 y=0 w=1e9 h=1 mu=1",
     "\u0000",
     "../../etc",
 ]
@@ -64,6 +76,7 @@ json_values = st.recursive(
 bodies = st.dictionaries(st.sampled_from(FIELDS), json_values, max_size=4) | json_values
 run_ids = st.sampled_from(
     ["..", "%2e%2e", "../../etc/passwd", "a/b", "..%2f..", "", " ", "x" * 300, "20261213-000000-s0-dead"]
+    + ["0", "1", "-1", "99999999999999999999"]  # patch ids
 ) | st.text(max_size=20)
 
 

@@ -1,5 +1,5 @@
 // snakecpg dashboard page: status polling, controls and the runs table, on top of the REST API
-// (the curves are in curves.js).
+// (the curves are in curves.js, the timeline in timeline.js, the Floor card in floor.js).
 // Nothing is fetched from anywhere but this server (and the viser view, from its own port).
 "use strict";
 
@@ -140,6 +140,7 @@ function renderStatus(st) {
     refreshRuns();
   }
   timelineStatus(st);
+  floorStatus(st);
 }
 
 async function pollStatus() {
@@ -376,6 +377,7 @@ document.addEventListener("DOMContentLoaded", () => {
   setupToken();
   setupControls();
   setupTimeline();
+  setupFloor();
   setupExperiments();
   start();
 });

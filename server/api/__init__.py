@@ -3,7 +3,7 @@ time travel, experiments (OpenAPI at /docs; every answer has a declared model).
 
 One router and its models per module: :mod:`~server.api.status`, :mod:`~server.api.control`,
 :mod:`~server.api.floor`, :mod:`~server.api.runs`, :mod:`~server.api.timeline`,
-:mod:`~server.api.experiments`; what they
+:mod:`~server.api.placing`, :mod:`~server.api.experiments`; what they
 share comes by FastAPI dependencies (:mod:`~server.api.deps`, the token check among them), the 422
 shapes from :mod:`~server.api.errors`. :data:`ROUTERS` is the order :func:`server.app.create_app`
 includes them in.
@@ -11,7 +11,7 @@ includes them in.
 
 from __future__ import annotations
 
-from server.api import control, experiments, floor, runs, status, timeline
+from server.api import control, experiments, floor, placing, runs, status, timeline
 from server.api.control import (
     REPLY_TIMEOUT_S,
     FrictionReply,
@@ -53,6 +53,7 @@ ROUTERS = (
     timeline.router,  # before the downloads: /api/runs/{run_id}/pose is not a file
     runs.download_router,
     timeline.views_router,
+    placing.router,
     experiments.router,
     experiments.compare_router,
 )

@@ -1,9 +1,9 @@
 """Time travel's data: any run's logged poses, read back from its run folder.
 
 * :class:`RunPoses`: one run folder's pose log (:mod:`learning.pose_log`) turned back into body
-  poses with the run's own model (:class:`sim.model.PoseModel`), and the run's friction and target
-  changes from events.jsonl. Works on a finished, interrupted or failed run and on the live one
-  (the logs are re-read when they have grown).
+  poses with the run's own model (:class:`sim.model.PoseModel`), the run's friction and target
+  changes and its floor through time from events.jsonl. Works on a finished, interrupted or failed
+  run and on the live one (the logs are re-read when they have grown).
 * :class:`RunPosesCache`: a few of those, by run id, for one thread (each owns a MuJoCo MjData).
 
 Each browser's own place on a timeline is :mod:`server.viewer.views`.
@@ -15,11 +15,12 @@ import collections
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from learning.config import ConfigError, RunConfig, from_record
+from learning.floor import floor_history
 from learning.pose_log import PoseLog, PoseLogError
 from learning.run_folder import EVENTS_FILE, even_indices, read_config, read_events
 from learning.training import BodyPose
@@ -84,29 +85,45 @@ class RunPoses:
         self._lock = threading.Lock()
         self._events_size = -1
         self._changes: tuple[Change, ...] = ()
+        self._floor: list[tuple[float, list[dict[str, Any]]]] = floor_history(self.cfg.floor_patches, [])
 
     # ------------------------------------------------------------ what the run did
     def changes(self) -> tuple[Change, ...]:
         """The friction and target changes (events.jsonl), re-read when it has grown."""
+        self._read_events()
+        return self._changes
+
+    def floor_history(self) -> list[tuple[float, list[dict[str, Any]]]]:
+        """The run's floor through time (:func:`learning.floor.floor_history`: its config's patches
+        and its ``floor_changed`` events), re-read when events.jsonl has grown."""
+        self._read_events()
+        return self._floor
+
+    def _read_events(self) -> None:
         path = self.run_dir / EVENTS_FILE
         try:
             size = path.stat().st_size
         except OSError:
-            return self._changes
-        if size != self._events_size:
-            out = []
-            for ev in read_events(self.run_dir):
-                kind = ev.get("event")
-                try:
-                    if kind == "friction_changed":
-                        out.append(Change(float(ev["t_s"]), "friction", float(ev["friction"])))
-                    elif kind == "target_changed":
-                        out.append(Change(float(ev["t_s"]), "target", float(ev["target_heading_deg"])))
-                except (KeyError, TypeError, ValueError):
-                    continue
-            self._changes = tuple(out)
-            self._events_size = size
-        return self._changes
+            return
+        if size == self._events_size:
+            return
+        events = read_events(self.run_dir)
+        out = []
+        for ev in events:
+            kind = ev.get("event")
+            try:
+                if kind == "friction_changed":
+                    out.append(Change(float(ev["t_s"]), "friction", float(ev["friction"])))
+                elif kind == "target_changed":
+                    out.append(Change(float(ev["t_s"]), "target", float(ev["target_heading_deg"])))
+            except (KeyError, TypeError, ValueError):
+                continue
+        try:
+            floor = floor_history(self.cfg.floor_patches, events)
+        except (KeyError, TypeError, ValueError):  # a floor event it cannot read: the config's floor
+            floor = floor_history(self.cfg.floor_patches, [])
+        self._changes, self._floor = tuple(out), floor
+        self._events_size = size
 
     def conditions_at(self, t_s: float) -> tuple[float, float]:
         """(friction, target heading deg) during the step that ends at ``t_s``."""

@@ -1,15 +1,20 @@
 """The 3D view: a viser server showing the live run, as the worker's
 :class:`~server.live.publisher.Publisher`.
 
-It wires :class:`~server.viewer.scene.SnakeScene` (the shared scene) and
+It wires :class:`~server.viewer.scene.SnakeScene` (the shared scene),
+:class:`~server.viewer.floor.FloorPatches` (the live floor's patches) and
 :class:`~server.viewer.panel.ViewPanel` (per-browser view options) to one viser server, and draws
-each scrubbing browser's own view of a run's timeline (:mod:`server.viewer.views`) into that
-browser's scene. Every method runs in the worker thread.
+each scrubbing browser's own view of a run's timeline (:mod:`server.viewer.views`), that run's floor
+as it was at the time on show included, into that browser's scene. On a server without a token,
+:meth:`ViserViewer.place_by_click` lets a browser place patches by clicking the floor
+(:mod:`server.viewer.placing`). Every method but that one runs in the worker thread.
 """
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,18 +22,23 @@ import numpy as np
 import viser
 
 from learning.config import RunConfig
+from learning.floor import floor_at
 from learning.pose_log import PoseLogError
+from server.live.commands import ChangeFloor
 from server.live.frames import Frame, make_frame
 from server.live.history import TrailBuffer
 from server.live.status import Status
 from server.store.poses import NoPoseLog, RunPoses, RunPosesCache
+from server.viewer.floor import LIVE_ROOT, FloorPatches
 from server.viewer.panel import ClientView, ViewPanel
+from server.viewer.placing import ClickPlacer
 from server.viewer.scene import SnakeScene
 from server.viewer.views import ViewRegistry
 
 log = logging.getLogger("snakecpg.server")
 
 SCRUB_TRAIL_ROOT = "/scrub_trail"
+SCRUB_FLOOR_ROOT = "/scrub_floor"
 TRAIL_REFRESH_S = 1.0
 """How often a scrubbed run that is still being written gets the new part of its trail."""
 
@@ -40,6 +50,8 @@ class _Scrub:
     run_dir: Path
     scene: SnakeScene
     hide_live_trail: object
+    floor: FloorPatches
+    hide_live_floor: object
     trail: TrailBuffer = field(default_factory=TrailBuffer)
     trail_points: int = 0
     trail_at: float = -1e9
@@ -49,6 +61,8 @@ class _Scrub:
     def remove(self) -> None:
         self.scene.remove()
         self.hide_live_trail.remove()
+        self.floor.remove()
+        self.hide_live_floor.remove()
 
 
 class ViserViewer:
@@ -62,6 +76,10 @@ class ViserViewer:
         self.scene = SnakeScene(server, base_config.system.model, base_config.system.cpg.n_segments)
         self.views = views if views is not None else ViewRegistry()
         self.panel = ViewPanel(server, self.views)
+        self.floor_patches = FloorPatches(server, LIVE_ROOT)
+        """The live run's floor, in the shared scene."""
+        self.placer: ClickPlacer | None = None
+        """Placing patches by clicking the floor; None (the default, and always with a token): off."""
         self._scrubs: dict[int, _Scrub] = {}
         self._poses = RunPosesCache()
         self.scrub_frames = 0
@@ -81,24 +99,39 @@ class ViserViewer:
     def trail(self, trail: TrailBuffer) -> None:
         self.scene.trail(trail)
 
-    # ------------------------------------------------------------------ timeline views
     def floor(self, patches: list[dict]) -> None:
-        """The live run's floor changed (drawn by the scene; see server/live/publisher.py)."""
+        """The live run's floor changed: draw its patches anew in the shared scene."""
+        self.floor_patches.show(patches)
 
+    def place_by_click(self, submit: Callable[[ChangeFloor], Future]) -> None:
+        """Let browsers that ask for it (``PUT /api/views/<key>/placing``) place patches by clicking the
+        floor, sent through ``submit`` (the worker's). Only for a server without a token: viser has no
+        login (:mod:`server.viewer.placing`). Called once, before the worker starts."""
+        self.placer = ClickPlacer(self.views, submit)
+
+    # ------------------------------------------------------------------ timeline views
     def tick(self, now: float) -> None:
         """Draw every scrubbing browser's view at wall time ``now`` (about 30 times a second)."""
         views = {v.client.client_id: v for v in self.panel.views()}
         for client_id in [c for c in self._scrubs if c not in views]:
             self._scrubs.pop(client_id)  # the browser left; its scene went with it
+        placer = self.placer
         for client_id, view in views.items():
             if view.key is None:
                 continue
             try:
                 self._tick_one(client_id, view, now)
             except PoseLogError:
-                continue  # a pose log deleted under the server: nothing to draw
+                pass  # a pose log deleted under the server: nothing to draw
             except Exception:  # a browser that just left, or a bug: never stop the others or training
                 log.exception("timeline view of client %s", client_id)
+            if placer is not None:
+                try:
+                    placer.sync(view, live=client_id not in self._scrubs)
+                except Exception:  # a browser that just left
+                    log.debug("click placing of client %s", client_id, exc_info=True)
+        if placer is not None:
+            placer.forget_all_but(set(views))
 
     def _tick_one(self, client_id: int, view: ClientView, now: float) -> None:
         """One browser's view: end, start or move its own scene as its view state says."""
@@ -127,6 +160,7 @@ class ViserViewer:
             return
         frame = make_frame(at.run_id, at.t_s, at.pose, poses.model_cfg, at.target_deg, at.friction)
         scrub.scene.frame(frame)
+        scrub.floor.show(floor_at(poses.floor_history(), t))  # redraws only when the set changes
         scrub.shown_t = t
         scrub.frames += 1
         self.scrub_frames += 1
@@ -139,7 +173,15 @@ class ViserViewer:
         # The live run's trail, hidden for this browser: a client-scoped node of the same name shadows
         # the shared one, and its (shared) chunks hang under it.
         hide = client.scene.add_frame("/trail", show_axes=False, visible=False)
-        scrub = _Scrub(run_dir=poses.run_dir, scene=scene, hide_live_trail=hide)
+        # The live floor likewise; this run's floor goes under a root of its own.
+        hide_floor = client.scene.add_frame(LIVE_ROOT, show_axes=False, visible=False)
+        scrub = _Scrub(
+            run_dir=poses.run_dir,
+            scene=scene,
+            hide_live_trail=hide,
+            floor=FloorPatches(client, SCRUB_FLOOR_ROOT),
+            hide_live_floor=hide_floor,
+        )
         self._scrubs[client_id] = scrub
         return scrub
 

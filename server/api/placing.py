@@ -1,0 +1,92 @@
+"""``GET/PUT /api/views/{key}/placing``: what a click on the floor of one browser's 3D view places.
+
+The page's Floor card sends its form's patch (shape, size, angle, friction) to turn placing by
+clicking on for its own view, or null to turn it off; the viewer then adds that patch where a click
+in that view meets the floor (:mod:`server.viewer.placing`). viser has no login, so a server with a
+token never places patches by clicks: PUT answers 403 there, and the floor changes only through the
+token-checked ``/api/floor`` routes. Like ``PUT /api/views/{key}`` this sets one browser's own view,
+so it takes no token itself.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException
+from pydantic import BaseModel, ConfigDict, Field
+
+from learning.config import Friction
+from server.api.deps import ServerState, State
+from server.api.errors import unprocessable
+from server.api.floor import Angle, Radius, Side
+from server.viewer.views import VIEW_KEY_RE
+
+router = APIRouter(prefix="/api/views", tags=["timeline", "floor"])
+
+TOKEN_REFUSAL = (
+    "this server has an access token and the 3D view has no login, so clicks there change nothing: "
+    "add patches with the Floor card's form (POST /api/floor/patches)"
+)
+
+
+class PatchTemplate(BaseModel):
+    """The patch a click places, all but its centre (which is where the click meets the floor)."""
+
+    model_config = ConfigDict(extra="forbid")
+    shape: Literal["rect", "disc"] = "rect"
+    size_x_m: Side = Field(1.0, description="a rectangle's length along its own x axis (m)")
+    size_y_m: Side = Field(1.0, description="a rectangle's length along its own y axis (m)")
+    angle_deg: Angle = Field(0.0, description="a rectangle's rotation, counter-clockwise (deg)")
+    radius_m: Radius = Field(0.5, description="a disc's radius (m)")
+    friction: Friction
+
+
+class PlacingRequest(BaseModel):
+    """Turn placing by clicking on (``patch``: what a click places) or off (``patch`` null)."""
+
+    model_config = ConfigDict(extra="forbid")
+    patch: PatchTemplate | None = Field(description="what a click on the floor places; null: nothing")
+
+
+class PlacingReply(BaseModel):
+    """What a click on the floor of this browser's view places."""
+
+    key: str
+    allowed: bool = Field(description="false on a server with a token: clicks never place anything")
+    placing: bool = Field(description="whether a click on the floor places a patch (while the view is live)")
+    patch: PatchTemplate | None
+
+
+def _view_key(key: str) -> str:
+    if not VIEW_KEY_RE.fullmatch(key):
+        raise unprocessable(["path", "key"], "a view key is 16-64 lower-case hex digits")
+    return key
+
+
+def _reply(state: ServerState, key: str) -> PlacingReply:
+    template = state.views.placing(key)
+    return PlacingReply(
+        key=key,
+        allowed=not state.settings.token,
+        placing=template is not None,
+        patch=PatchTemplate(**template) if template is not None else None,
+    )
+
+
+@router.get("/{key}/placing")
+async def get_placing(key: str, state: State) -> PlacingReply:
+    """What a click on the floor of the view with this key places now."""
+    return _reply(state, _view_key(key))
+
+
+@router.put("/{key}/placing")
+async def set_placing(key: str, body: PlacingRequest, state: State) -> PlacingReply:
+    """Set what a click on the floor of this browser's view places while it shows the live run: a
+    patch of this shape, size and friction centred where the click meets the floor (added like
+    ``POST /api/floor/patches``, source "viewer click"), or nothing (``patch`` null). 403 on a server
+    with a token (viser has no login)."""
+    key = _view_key(key)
+    if state.settings.token and body.patch is not None:
+        raise HTTPException(403, TOKEN_REFUSAL)
+    state.views.set_placing(key, body.patch.model_dump() if body.patch is not None else None)
+    return _reply(state, key)
