@@ -9,10 +9,10 @@
 (c) the full training loop: CPG + muscle law + physics + features + learner + metrics.csv logging
     + the pose log; (c0) the same without the pose log (``pose_log`` off): (c)/(c0) is what the
     pose log costs.
-(cF) (c) on the largest floor allowed, built to cost the most: :data:`sim.floor.MAX_PATCHES` patches,
-    the first one under the whole path with the base's friction (so the physics is (c)'s bit for bit)
-    and the others where the snake never goes, so each wheel's look-up tests every patch, before
-    every physics step: (cF)/(c) is what friction in space costs at most (docs/floor.md#cost).
+(cF) (c) on the largest floor allowed, laid to keep the look-up busy (:func:`costliest_floor`:
+    :data:`sim.floor.MAX_PATCHES` patches, 63 of them stripes across the path, every one with the
+    base's friction, so the physics is (c)'s bit for bit): (cF)/(c) is what friction in space costs
+    on a heavily painted floor (docs/floor.md#cost).
 (a'*), (c*): (a') and (c) with the other wheel model (``system.model.wheel_model``: "capsule", two
     contacts per wheel, against "cambered", one), so one run compares the two models' costs.
 
@@ -38,12 +38,15 @@ from sim.floor import MAX_PATCHES, Patch
 
 
 def costliest_floor(base_friction: float) -> tuple[Patch, ...]:
-    """:data:`MAX_PATCHES` patches that make each look-up test all of them, and change nothing: one
-    under the whole path (added first, so tested last) with ``base_friction``, the others far off."""
-    far = tuple(
-        Patch("disc", 5000.0 + 10.0 * k, 5000.0, radius_m=1.0, friction=0.05) for k in range(MAX_PATCHES - 1)
+    """:data:`MAX_PATCHES` patches that keep the look-up busy and change nothing: one under the whole
+    path (added first) and stripes 0.2 m wide every 0.4 m across the path ahead (x 0-25 m, what a
+    20 s bench run covers), all with ``base_friction``. A wheel crosses an edge every ~0.2 s, and
+    each time it tests every stripe above the one it is on (:func:`sim.floor.wheel_frictions`)."""
+    stripes = tuple(
+        Patch("rect", 0.4 * k, 0.0, size_x_m=0.2, size_y_m=2000.0, friction=base_friction)
+        for k in range(MAX_PATCHES - 1)
     )
-    return (Patch("rect", 0.0, 0.0, size_x_m=2000.0, size_y_m=2000.0, friction=base_friction), *far)
+    return (Patch("rect", 0.0, 0.0, size_x_m=2000.0, size_y_m=2000.0, friction=base_friction), *stripes)
 
 
 def _pin_to_one_core() -> int | None:

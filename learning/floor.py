@@ -14,13 +14,12 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING, Any
 
-from learning.config import ConfigError, check_friction, from_dict
+from learning.config import ConfigError, check_friction
 from sim.floor import MAX_PATCHES, Patch
 
 if TYPE_CHECKING:
     from sim.coupled import CoupledSystem
 
-FLOOR_FILE = "floor.csv"
 FLOOR_COLUMNS = (
     "t_s",
     "head_friction",
@@ -48,15 +47,23 @@ class UnknownPatch(FloorError):
     """A change names a patch id the floor does not hold."""
 
 
-def patch_from(doc: Any, what: str = "patch") -> Patch:
-    """A :class:`Patch` from a table (the config's validator, its friction checked against the one
-    friction range); :class:`FloorError` naming the field otherwise."""
+def updated(patch: Patch, fields: dict[str, Any]) -> Patch:
+    """``patch`` with ``fields`` changed (already of the right types: the API's body model checks
+    them); :class:`FloorError` naming the field if the new patch is not a valid one. Built by the
+    dataclass alone, not pydantic: this runs in the worker thread, and a first pydantic schema of a
+    class parses its source (``use_attribute_docstrings``), which CPython 3.11 cannot do in two
+    threads at once."""
     try:
-        patch = from_dict(Patch, doc, what)
-        check_friction(patch.friction)
+        new = dataclasses.replace(patch, **fields)
+    except TypeError as exc:
+        raise FloorError(f"patch: {exc}") from None
+    except ValueError as exc:
+        raise FloorError(f"patch.{exc}") from None
+    try:
+        check_friction(new.friction)
     except ConfigError as exc:
-        raise FloorError(str(exc) if what in str(exc) else f"{what}.friction: {exc}") from None
-    return patch
+        raise FloorError(f"patch.friction: {exc}") from None
+    return new
 
 
 class FloorControl:
@@ -163,18 +170,11 @@ class FloorControl:
     # ------------------------------------------------------------ what it logs
     def row(self, t_s: float, head_xy: tuple[float, float]) -> list[float]:
         """The values of :data:`FLOOR_COLUMNS` now."""
-        s = self.system
-        k = s.patch_under(*head_xy)
-        wheels = s.wheel_friction()
-        return [
-            t_s,
-            s.friction_under(*head_xy),
-            float(self._head_table_ids[k] if k >= 0 else -1),
-            s.wheels_on_patches(),
-            float(wheels.min()),
-            float(wheels.mean()),
-            float(wheels.max()),
-        ]
+        if not self.patches:
+            mu = self.system.friction
+            return [t_s, mu, -1.0, 0.0, mu, mu, mu]
+        head_mu, k, on, lo, mean, hi = self.system.floor_under(*head_xy)
+        return [t_s, head_mu, float(self._head_table_ids[k] if k >= 0 else -1), on, lo, mean, hi]
 
     def snapshot(self) -> list[dict[str, Any]]:
         """The patches on the floor now, each as its table with its ``id``, in the order added."""

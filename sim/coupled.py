@@ -42,7 +42,15 @@ from sim.coupled_kernel import (
 from sim.coupled_kernel import (
     head_centre_velocity as head_centre_velocity,  # re-exported: users import it from here
 )
-from sim.floor import Patch, friction_at, patch_index_at, patch_table, wheel_frictions
+from sim.floor import (
+    Patch,
+    floor_under,
+    friction_at,
+    new_wheel_cache,
+    patch_index_at,
+    patch_table,
+    wheel_frictions,
+)
 from sim.model import SnakeModelConfig, build_mjcf
 
 
@@ -185,6 +193,7 @@ class CoupledSystem:
         self.patches: tuple[Patch, ...] = ()
         """The floor's patches, in the order added (:mod:`sim.floor`); () is a uniform floor."""
         self._floor_table = patch_table(())
+        self._wheel_cache = new_wheel_cache(len(self.wheel_geoms))
         root_yaw = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_yaw")
         self.root_yaw_qadr = int(m.jnt_qposadr[root_yaw])
         self.root_yaw_dadr = int(m.jnt_dofadr[root_yaw])
@@ -280,6 +289,7 @@ class CoupledSystem:
                 raise ValueError(f"friction: must be a positive finite number, got {p.friction!r}")
         self.patches = tuple(patches)
         self._floor_table = patch_table(self.patches)
+        self._wheel_cache = new_wheel_cache(len(self.wheel_geoms))
         m = self.model
         if self.patches:
             # The floor's torsional and rolling coefficients go with each wheel's own sliding one.
@@ -287,7 +297,12 @@ class CoupledSystem:
             m.geom_priority[self.wheel_geoms] = self._floor_priority + 1
             m.geom_priority[self.floor_geom] = 0
             wheel_frictions(
-                self._floor_table, self.wheel_geoms, self.data.geom_xpos, m.geom_friction, self.friction
+                self._floor_table,
+                self.wheel_geoms,
+                self.data.geom_xpos,
+                m.geom_friction,
+                self.friction,
+                self._wheel_cache,
             )
         else:
             m.geom_priority[self.wheel_geoms] = 0
@@ -308,6 +323,15 @@ class CoupledSystem:
             return 0.0
         xy = self.data.geom_xpos[self.wheel_geoms, :2].tolist()
         return sum(patch_index_at(x, y, self._floor_table) >= 0 for x, y in xy) / len(xy)
+
+    def floor_under(self, x_m: float, y_m: float) -> tuple[float, int, float, float, float, float]:
+        """The floor under the snake (on a floor with patches): the friction at (x, y) (m) and the
+        index into :attr:`patches` of the patch there (-1: the base), the share of the wheels on
+        patches, and the least, mean and largest friction under the wheels in the last step."""
+        m = self.model
+        return floor_under(
+            self._floor_table, self.wheel_geoms, self.data.geom_xpos, m.geom_friction, self.friction, x_m, y_m
+        )
 
     def wheel_friction(self) -> np.ndarray:
         """The sliding friction each wheel's contact had in the last physics step, shape (2 n_links,),
@@ -355,7 +379,14 @@ class CoupledSystem:
         m, d = self.model, self.data
         table = self._floor_table
         if len(table):
-            floor_args = (table, self.wheel_geoms, d.geom_xpos, m.geom_friction, self.friction)
+            floor_args = (
+                table,
+                self.wheel_geoms,
+                d.geom_xpos,
+                m.geom_friction,
+                self.friction,
+                self._wheel_cache,
+            )
             if self.native_loop:
                 interval_native_floor(
                     self.cfg.steps_per_control, m._address, d._address, *floor_args, *step_args

@@ -162,13 +162,14 @@ def interval_native_floor(
     geom_xpos: np.ndarray,
     geom_friction: np.ndarray,
     base_friction: float,
+    wheel_cache: np.ndarray,
     *step_args,
 ) -> None:
     """:func:`interval_native` on a floor with patches: before each ``mj_step``, every wheel's
     friction is written from the floor under it (:func:`sim.floor.wheel_frictions`; ``table`` is
     :func:`sim.floor.patch_table`'s, ``geom_xpos`` and ``geom_friction`` views into the same mjData
-    and mjModel)."""
+    and mjModel; ``wheel_cache`` :func:`sim.floor.new_wheel_cache`'s)."""
     for _ in range(n_steps):
         coupled_step(*step_args)
-        wheel_frictions(table, wheel_geoms, geom_xpos, geom_friction, base_friction)
+        wheel_frictions(table, wheel_geoms, geom_xpos, geom_friction, base_friction, wheel_cache)
         _MJ_STEP(model_address, data_address)

@@ -194,15 +194,111 @@ def patch_index_at(x: float, y: float, table: np.ndarray) -> int:
     return -1
 
 
+MARGIN_SLACK_M = 1e-9
+"""Taken off every safe distance (m), against rounding: a wheel re-tests the patches this close to an
+edge."""
+CACHE_X, CACHE_Y, CACHE_SAFE2, CACHE_PATCH = range(4)
+"""Columns of a wheel cache (:func:`new_wheel_cache`): where the wheel was last tested (m), the
+squared distance it may move from there before the result can change (m^2; -1: test now), and the
+index of the patch that set its friction (-1: the base)."""
+
+
+def new_wheel_cache(n_wheels: int) -> np.ndarray:
+    """A wheel cache for :func:`wheel_frictions` that makes every wheel test the patches at once
+    (for new patches)."""
+    cache = np.zeros((n_wheels, 4))
+    cache[:, CACHE_SAFE2] = -1.0
+    return cache
+
+
+@numba.njit(cache=True, nogil=True)
+def patch_and_margin(x: float, y: float, table: np.ndarray) -> tuple[int, float]:
+    """The index of the patch that sets the friction at (x, y) (-1: the base), and how far (m) the
+    point may move before that can change: its distance to the nearest edge among that patch and
+    every patch above it in the order (a patch below the winner cannot change the result)."""
+    margin = np.inf
+    for k in range(table.shape[0] - 1, -1, -1):
+        dx = x - table[k, COL_X]
+        dy = y - table[k, COL_Y]
+        if table[k, COL_SHAPE] == 0.0:
+            c = table[k, COL_COS]
+            s = table[k, COL_SIN]
+            ou = abs(dx * c + dy * s) - table[k, COL_HALF_X]
+            ov = abs(-dx * s + dy * c) - table[k, COL_HALF_Y]
+            inside = ou <= 0.0 and ov <= 0.0
+            # inside: the nearer side; outside: the distance to the rectangle
+            edge = -max(ou, ov) if inside else math.sqrt(max(ou, 0.0) ** 2 + max(ov, 0.0) ** 2)
+        else:
+            d = math.sqrt(dx * dx + dy * dy)
+            inside = d * d <= table[k, COL_HALF_Y]
+            edge = abs(d - table[k, COL_HALF_X])
+        margin = min(margin, edge)
+        if inside:
+            return k, margin
+    return -1, margin
+
+
 @numba.njit(cache=True, nogil=True)
 def wheel_frictions(
-    table: np.ndarray, wheel_geoms: np.ndarray, geom_xpos: np.ndarray, geom_friction: np.ndarray, base: float
+    table: np.ndarray,
+    wheel_geoms: np.ndarray,
+    geom_xpos: np.ndarray,
+    geom_friction: np.ndarray,
+    base: float,
+    cache: np.ndarray,
 ) -> None:
     """Write each wheel geom's sliding friction (``geom_friction[g, 0]``) from the floor under its
-    centre (``geom_xpos[g]``): what a physics step's contacts use while the wheels outrank the floor."""
+    centre (``geom_xpos[g]``): what a physics step's contacts use while the wheels outrank the floor.
+
+    A wheel tests the patches only when it has moved as far as the nearest edge that could change its
+    answer since it last did (``cache``, :func:`new_wheel_cache`): between, its patch is the same, so
+    the friction written is exactly the full look-up's (tested), at a few operations a wheel."""
     for i in range(wheel_geoms.shape[0]):
         g = wheel_geoms[i]
-        geom_friction[g, 0] = friction_at(geom_xpos[g, 0], geom_xpos[g, 1], table, base)
+        x = geom_xpos[g, 0]
+        y = geom_xpos[g, 1]
+        dx = x - cache[i, CACHE_X]
+        dy = y - cache[i, CACHE_Y]
+        if dx * dx + dy * dy >= cache[i, CACHE_SAFE2]:
+            k, margin = patch_and_margin(x, y, table)
+            safe = margin - MARGIN_SLACK_M
+            cache[i, CACHE_X] = x
+            cache[i, CACHE_Y] = y
+            cache[i, CACHE_SAFE2] = safe * safe if safe > 0.0 else -1.0
+            cache[i, CACHE_PATCH] = k
+        k = int(cache[i, CACHE_PATCH])
+        geom_friction[g, 0] = table[k, COL_MU] if k >= 0 else base
+
+
+@numba.njit(cache=True, nogil=True)
+def floor_under(
+    table: np.ndarray,
+    wheel_geoms: np.ndarray,
+    geom_xpos: np.ndarray,
+    geom_friction: np.ndarray,
+    base: float,
+    x: float,
+    y: float,
+) -> tuple[float, int, float, float, float, float]:
+    """What the floor is under the snake, in one call: the friction at (x, y) and the index of the
+    patch there (-1: the base), the share of the wheels whose centre lies on a patch, and the least,
+    mean and largest of the wheels' sliding friction (``geom_friction[g, 0]``)."""
+    k = patch_index_at(x, y, table)
+    mu = table[k, COL_MU] if k >= 0 else base
+    on = 0
+    lo = np.inf
+    hi = -np.inf
+    total = 0.0
+    n = wheel_geoms.shape[0]
+    for i in range(n):
+        g = wheel_geoms[i]
+        if patch_index_at(geom_xpos[g, 0], geom_xpos[g, 1], table) >= 0:
+            on += 1
+        f = geom_friction[g, 0]
+        lo = min(lo, f)
+        hi = max(hi, f)
+        total += f
+    return mu, k, on / n, lo, total / n, hi
 
 
 def frictions_at(points: np.ndarray, table: np.ndarray, base: float) -> np.ndarray:

@@ -270,6 +270,7 @@ of the day) an experiment has its old digest, so an experiment folder made then 
 
 SHIPPED_DIGESTS = {
     "aligned-hold": (15, "35d1f5d567460279", "a7d2f3fe20fd5287", "f54f93af4ee92367"),
+    "floor-strips": (40, "b98747151899aee9", "8bcd83b82d15c4cd", "55e8230e5b8f3280"),
     "friction-walk": (5, "17529a513389bc00", "c4af225f83471bd1", "d0fcd6d774e0c14c"),
     "learners-paper": (20, "1bdd5785c51261b9", "1bdd5785c51261b9", "74a5b9a0166f943b"),
     "paper-10-seeds": (10, "d14e840d7d3bb78a", "b02ff357fd164a0e", "074a664b85771ac7"),

@@ -350,10 +350,11 @@ def test_files_invalid_toml_or_missing_are_rejected(tmp_path):
 
 # ---------------------------------------------------------------------- the shipped experiments
 def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
-    """The six shipped experiments load, have the run counts their descriptions give, are found by
+    """The seven shipped experiments load, have the run counts their descriptions give, are found by
     name, and ``snakecpg experiment list`` prints each with its count."""
     expected = {
         "aligned-hold": 15,
+        "floor-strips": 40,
         "friction-walk": 5,
         "learners-paper": 20,
         "paper-10-seeds": 10,
@@ -469,7 +470,8 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     assert (
         "speed_centres" not in doc["learner"]["critic"] and "speed_range_mps" not in doc["learner"]["critic"]
     )
-    before = {k: v for k, v in to_dict(RunConfig()).items() if k != "learner"}
+    # A floor without patches (floor_patches, added later) is left out as well.
+    before = {k: v for k, v in to_dict(RunConfig()).items() if k not in ("learner", "floor_patches")}
     assert {k: v for k, v in doc.items() if k != "learner"} == before
     grid = find_experiment("aligned-hold")
     on = steering_experiment(

@@ -251,3 +251,39 @@ def test_an_ice_strip_across_the_path_slows_the_open_loop_crawl_and_pushes_it_as
     assert r["seconds"] is not None and r["reference_seconds"] is not None
     assert r["seconds"] > 1.15 * r["reference_seconds"]
     assert r["straddle_s"] > 0 and abs(r["turned_deg"]) > 2.0 and math.isfinite(r["shift_m"])
+
+
+def test_a_wheel_that_skips_the_look_up_writes_exactly_what_the_full_look_up_gives():
+    """sim.floor.wheel_frictions re-tests a wheel only once it may have crossed an edge: on random
+    floors (rotated rectangles and discs overlapping) and random walks of 20 wheels in 2 mm steps,
+    some crossing edges, every step's frictions equal the full look-up's, and most steps skip it."""
+    from sim.floor import CACHE_SAFE2, friction_at, new_wheel_cache, wheel_frictions
+
+    rng = np.random.default_rng(7)
+    skipped = tested = 0
+    for _ in range(20):
+        patches = []
+        for _ in range(rng.integers(1, 12)):
+            x, y = rng.uniform(-1.5, 1.5, 2)
+            mu = float(rng.choice([0.05, 0.3, 2.0]))
+            if rng.random() < 0.5:
+                w, h = rng.uniform(0.05, 2.0, 2)
+                patches.append(
+                    Patch("rect", x, y, size_x_m=w, size_y_m=h, angle_deg=rng.uniform(-180, 180), friction=mu)
+                )
+            else:
+                patches.append(Patch("disc", x, y, radius_m=rng.uniform(0.05, 1.0), friction=mu))
+        table = patch_table(patches)
+        xpos = np.zeros((20, 3))
+        xpos[:, :2] = rng.uniform(-2, 2, (20, 2))
+        friction = np.zeros((20, 3))
+        cache = new_wheel_cache(20)
+        for _ in range(300):
+            xpos[:, :2] += rng.normal(0.0, 0.002, (20, 2))
+            before = cache[:, CACHE_SAFE2].copy()
+            wheel_frictions(table, np.arange(20), xpos, friction, 0.7, cache)
+            tested += int((cache[:, CACHE_SAFE2] != before).sum())
+            skipped += int((cache[:, CACHE_SAFE2] == before).sum())
+            full = [friction_at(x, y, table, 0.7) for x, y in xpos[:, :2]]
+            assert friction[:, 0].tolist() == full
+    assert skipped > 5 * tested, (skipped, tested)

@@ -149,6 +149,12 @@ def crossing_rows(finished: list[dict[str, Any]]) -> list[dict[str, Any]]:
             key = f"{window}_{name}" if window else name
             row[key] = _mean(values)
             row[f"{key}_ci95"] = list(bootstrap_interval(values))
+        # How the actor moved from entry to 20 s after leaving: w3, and the steering gain w2 - w1.
+        left = [c for c in items if c["weights_after"] is not None]
+        for key, of in (("w3_change", lambda w: w[2]), ("steering_gain_change", lambda w: w[1] - w[0])):
+            values = [of(c["weights_after"]) - of(c["weights_enter"]) for c in left]
+            row[key] = _mean(values)
+            row[f"{key}_ci95"] = list(bootstrap_interval(values))
         rows.append(row)
     return rows
 
@@ -204,6 +210,14 @@ def format_report(report: dict[str, Any]) -> str:
                         "heading_recovery_s",
                         "speed_recovery_s",
                     )
+                )
+            )
+            lines.append(
+                "    entry to 20 s after: "
+                + "  ".join(
+                    f"{name} {x[name]:+.4f} {_ci(x[name + '_ci95'], 4)}"
+                    for name in ("w3_change", "steering_gain_change")
+                    if x.get(name) is not None
                 )
             )
     if report.get("successes") is not None:

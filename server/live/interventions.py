@@ -5,10 +5,9 @@
 from __future__ import annotations
 
 import collections
-import dataclasses
 from typing import Any
 
-from learning.floor import patch_from
+from learning.floor import updated
 from learning.training import Trainer
 from server.live.commands import ChangeFloor, CommandError, SetFriction
 from server.live.status import FrictionChange
@@ -73,7 +72,7 @@ def change_floor(trainer: Trainer, command: ChangeFloor, paused: bool) -> dict[s
     patch = command.patch
     if command.op == "update":
         current = floor.upcoming(command.patch_id)
-        patch = patch_from({**dataclasses.asdict(current), **(command.fields or {})})
+        patch = updated(current, command.fields or {})
     patch_id = floor.request(command.op, patch, command.patch_id, source=command.source)
     return {
         "run_id": trainer.run_id,
