@@ -163,7 +163,7 @@ class FloorControl:
         return True
 
     def _lay(self) -> None:
-        self.system.set_patches(tuple(self.patches.values()))
+        self.system.ground.set_patches(tuple(self.patches.values()))
         self._head_table_ids = list(self.patches)
         self.ever_patched = self.ever_patched or bool(self.patches)
 
@@ -173,7 +173,7 @@ class FloorControl:
         if not self.patches:
             mu = self.system.friction
             return [t_s, mu, -1.0, 0.0, mu, mu, mu]
-        head_mu, k, on, lo, mean, hi = self.system.floor_under(*head_xy)
+        head_mu, k, on, lo, mean, hi = self.system.ground.under(*head_xy)
         return [t_s, head_mu, float(self._head_table_ids[k] if k >= 0 else -1), on, lo, mean, hi]
 
     def snapshot(self) -> list[dict[str, Any]]:

@@ -72,7 +72,7 @@ def measure(cfg: RunConfig, run: GaitRun, seconds: float = 30.0, settle_s: float
     system = CoupledSystem(cfg.system)
     system.reset(heading_rad=0.0, target_heading_rad=0.0)
     system.set_friction(run.friction)
-    system.set_patches(cfg.floor_patches)  # the scanned friction is the base under them
+    system.ground.set_patches(cfg.floor_patches)  # the scanned friction is the base under them
     dt = cfg.system.control_interval_s
     n_settle = int(round(settle_s / dt))
     n = n_settle + int(round(seconds / dt))
@@ -212,7 +212,7 @@ def drive_step_response(
     system = CoupledSystem(cfg.system)
     system.reset(heading_rad=0.0, target_heading_rad=0.0)
     system.set_friction(friction)
-    system.set_patches(cfg.floor_patches)
+    system.ground.set_patches(cfg.floor_patches)
     dt = cfg.system.control_interval_s
     n_before = int(round(before_s / dt))
     n_after = int(round(STEP_WINDOWS_S[-1][1] / dt))

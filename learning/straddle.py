@@ -37,12 +37,12 @@ def _crawl(cfg: RunConfig, base: float, drive: float, steps: int, strip: Any = N
     headings, centroids, straddle = [], [], []
     for k in range(steps):
         if k == at and strip is not None:
-            system.set_patches((strip,))
+            system.ground.set_patches((strip,))
         system.advance(drive, drive)
         links = system.link_positions()
         headings.append(feat.body_heading(links))
         centroids.append(links.mean(axis=0))
-        share = system.wheels_on_patches()
+        share = system.ground.wheels_on_patches()
         straddle.append(0.0 < share < 1.0)
     return {"heading": np.unwrap(headings), "centroid": np.array(centroids), "straddle": np.array(straddle)}
 

@@ -288,7 +288,7 @@ class Trainer:
             td_error=delta,
             value=value,
             weights=agent.weights.copy(),
-            head_friction=s.friction_under(*head_xy) if s.patches else None,
+            head_friction=s.ground.friction_under(*head_xy) if s.ground.patches else None,
         )
         self.last = rec
         tr = math.radians(self.target_deg)

@@ -42,15 +42,8 @@ from sim.coupled_kernel import (
 from sim.coupled_kernel import (
     head_centre_velocity as head_centre_velocity,  # re-exported: users import it from here
 )
-from sim.floor import (
-    Patch,
-    floor_under,
-    friction_at,
-    new_wheel_cache,
-    patch_index_at,
-    patch_table,
-    wheel_frictions,
-)
+from sim.floor import wheel_frictions
+from sim.ground import Ground
 from sim.model import SnakeModelConfig, build_mjcf
 
 
@@ -189,11 +182,8 @@ class CoupledSystem:
             ],
             dtype=np.int64,
         )
-        self._floor_priority = int(m.geom_priority[self.floor_geom])
-        self.patches: tuple[Patch, ...] = ()
-        """The floor's patches, in the order added (:mod:`sim.floor`); () is a uniform floor."""
-        self._floor_table = patch_table(())
-        self._wheel_cache = new_wheel_cache(len(self.wheel_geoms))
+        self.ground = Ground(m, self.data, self.wheel_geoms, self.floor_geom)
+        """The floor under the wheels: its patches, each wheel's friction (:mod:`sim.ground`)."""
         root_yaw = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_yaw")
         self.root_yaw_qadr = int(m.jnt_qposadr[root_yaw])
         self.root_yaw_dadr = int(m.jnt_dofadr[root_yaw])
@@ -279,67 +269,6 @@ class CoupledSystem:
             raise ValueError(f"friction: must be a positive finite number, got {mu!r}")
         self.model.geom_friction[self.floor_geom, 0] = mu
 
-    def set_patches(self, patches: tuple[Patch, ...] | list[Patch]) -> None:
-        """Lay ``patches`` on the floor (replacing any before; the last wins where they overlap);
-        takes effect at the next physics step. With patches, each wheel outranks the floor in contact
-        priority and takes the friction under it before every step (:mod:`sim.floor`); without, the
-        floor's friction alone sets every contact's, as on a uniform floor."""
-        for p in patches:
-            if not (p.friction > 0 and math.isfinite(p.friction)):
-                raise ValueError(f"friction: must be a positive finite number, got {p.friction!r}")
-        self.patches = tuple(patches)
-        self._floor_table = patch_table(self.patches)
-        self._wheel_cache = new_wheel_cache(len(self.wheel_geoms))
-        m = self.model
-        if self.patches:
-            # The floor's torsional and rolling coefficients go with each wheel's own sliding one.
-            m.geom_friction[self.wheel_geoms, 1:] = m.geom_friction[self.floor_geom, 1:]
-            m.geom_priority[self.wheel_geoms] = self._floor_priority + 1
-            m.geom_priority[self.floor_geom] = 0
-            wheel_frictions(
-                self._floor_table,
-                self.wheel_geoms,
-                self.data.geom_xpos,
-                m.geom_friction,
-                self.friction,
-                self._wheel_cache,
-            )
-        else:
-            m.geom_priority[self.wheel_geoms] = 0
-            m.geom_priority[self.floor_geom] = self._floor_priority
-
-    def friction_under(self, x_m: float, y_m: float) -> float:
-        """The friction of the floor at (x, y) (m): the last patch there, else the base friction."""
-        return float(friction_at(float(x_m), float(y_m), self._floor_table, self.friction))
-
-    def patch_under(self, x_m: float, y_m: float) -> int:
-        """Index into :attr:`patches` of the patch that sets the friction at (x, y) (m), or -1 (the
-        base floor)."""
-        return int(patch_index_at(float(x_m), float(y_m), self._floor_table))
-
-    def wheels_on_patches(self) -> float:
-        """The share of the wheels whose centre (their contact) lies on a patch now (0 to 1)."""
-        if not self.patches:
-            return 0.0
-        xy = self.data.geom_xpos[self.wheel_geoms, :2].tolist()
-        return sum(patch_index_at(x, y, self._floor_table) >= 0 for x, y in xy) / len(xy)
-
-    def floor_under(self, x_m: float, y_m: float) -> tuple[float, int, float, float, float, float]:
-        """The floor under the snake (on a floor with patches): the friction at (x, y) (m) and the
-        index into :attr:`patches` of the patch there (-1: the base), the share of the wheels on
-        patches, and the least, mean and largest friction under the wheels in the last step."""
-        m = self.model
-        return floor_under(
-            self._floor_table, self.wheel_geoms, self.data.geom_xpos, m.geom_friction, self.friction, x_m, y_m
-        )
-
-    def wheel_friction(self) -> np.ndarray:
-        """The sliding friction each wheel's contact had in the last physics step, shape (2 n_links,),
-        ordered link by link, left then right."""
-        if not self.patches:
-            return np.full(len(self.wheel_geoms), self.friction)
-        return self.model.geom_friction[self.wheel_geoms, 0].copy()
-
     # ---------------------------------------------------------------- stepping
     def advance(self, u_ln: float, u_rn: float) -> IntervalResult:
         """Hold the tonic drives (u_LN, u_RN) for one control interval and step everything.
@@ -377,16 +306,8 @@ class CoupledSystem:
             self._head_half_m,
         )
         m, d = self.model, self.data
-        table = self._floor_table
-        if len(table):
-            floor_args = (
-                table,
-                self.wheel_geoms,
-                d.geom_xpos,
-                m.geom_friction,
-                self.friction,
-                self._wheel_cache,
-            )
+        if self.ground.patches:
+            floor_args = self.ground.step_args()
             if self.native_loop:
                 interval_native_floor(
                     self.cfg.steps_per_control, m._address, d._address, *floor_args, *step_args

@@ -78,7 +78,7 @@ def test_a_uniform_floor_keeps_the_digest_of_every_experiment_made_before_patche
 # ---------------------------------------------------------------------- the physics
 def _crawl(patches, steps=150, drive=0.3):
     system = CoupledSystem()
-    system.set_patches(patches)
+    system.ground.set_patches(patches)
     out = [system.advance(drive, drive) for _ in range(steps)]
     return system, np.array([(r.head_velocity_along_mps, r.torque_sq_sum) for r in out])
 
@@ -102,13 +102,13 @@ def test_each_wheel_takes_the_friction_under_it_and_ice_under_the_path_slows_the
     uniform floor (measured: 3.8 m against 7.3 m; the bound leaves room for numerics to change)."""
     strip = (Patch("rect", 3.0, 0.0, size_x_m=4.0, size_y_m=100.0, friction=ICE),)
     system = CoupledSystem()
-    system.set_patches(strip)
+    system.ground.set_patches(strip)
     straddled = False
     for _ in range(300):
         system.advance(0.3, 0.3)
         xy = system.data.geom_xpos[system.wheel_geoms, :2]
         on = (xy[:, 0] >= 1.0) & (xy[:, 0] <= 5.0)
-        mu = system.wheel_friction()
+        mu = system.ground.wheel_friction()
         if 0 < on.sum() < len(on):
             straddled = True
         # The friction a wheel had was written from where it was one physics step (2 ms) earlier:
@@ -122,13 +122,13 @@ def test_each_wheel_takes_the_friction_under_it_and_ice_under_the_path_slows_the
 
 def test_clearing_the_patches_gives_the_floor_back_its_friction():
     system = CoupledSystem()
-    system.set_patches((Patch("rect", 0.0, 0.0, size_x_m=100.0, size_y_m=100.0, friction=ICE),))
+    system.ground.set_patches((Patch("rect", 0.0, 0.0, size_x_m=100.0, size_y_m=100.0, friction=ICE),))
     system.advance(0.3, 0.3)
-    assert set(system.wheel_friction()) == {ICE}
-    system.set_patches(())
+    assert set(system.ground.wheel_friction()) == {ICE}
+    system.ground.set_patches(())
     system.set_friction(0.7)
     system.advance(0.3, 0.3)
-    assert set(system.wheel_friction()) == {0.7} and system.friction_under(0.0, 0.0) == 0.7
+    assert set(system.ground.wheel_friction()) == {0.7} and system.ground.friction_under(0.0, 0.0) == 0.7
 
 
 # ---------------------------------------------------------------------- the run's floor

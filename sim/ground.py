@@ -1,0 +1,107 @@
+"""The floor under a snake's wheels: its friction, and its patches wheel by wheel (:mod:`sim.floor`).
+
+A :class:`Ground` belongs to one :class:`sim.coupled.CoupledSystem` (its ``ground``). On a uniform
+floor the floor geom outranks the wheels in contact ``priority``, so ``geom_friction[floor]`` alone
+sets every contact (the base friction, what ``CoupledSystem.set_friction`` writes). While there are
+patches, every wheel outranks the floor, carries the floor's torsional and rolling coefficients, and
+its sliding one is written before every physics step from the floor under it
+(:func:`sim.floor.wheel_frictions`, inside the compiled control interval). docs/floor.md has why.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from sim.floor import (
+    Patch,
+    floor_under,
+    friction_at,
+    new_wheel_cache,
+    patch_index_at,
+    patch_table,
+    wheel_frictions,
+)
+
+
+class Ground:
+    """The base friction and the patches under one model's wheels (one thread uses it)."""
+
+    def __init__(
+        self, model: mujoco.MjModel, data: mujoco.MjData, wheel_geoms: np.ndarray, floor_geom: int
+    ) -> None:
+        self.model = model
+        self.data = data
+        self.wheel_geoms = wheel_geoms
+        """Geom ids of the wheels, link by link, left then right."""
+        self.floor_geom = floor_geom
+        self._floor_priority = int(model.geom_priority[floor_geom])
+        self.patches: tuple[Patch, ...] = ()
+        """The floor's patches, in the order added; () is a uniform floor."""
+        self.table = patch_table(())
+        """:func:`sim.floor.patch_table` of the patches (what the compiled step reads)."""
+        self.cache = new_wheel_cache(len(wheel_geoms))
+        """Each wheel's last look-up and how far it may move before the next (:func:`wheel_frictions`)."""
+
+    @property
+    def base_friction(self) -> float:
+        """The friction off the patches (the floor geom's)."""
+        return float(self.model.geom_friction[self.floor_geom, 0])
+
+    def set_patches(self, patches: tuple[Patch, ...] | list[Patch]) -> None:
+        """Lay ``patches`` on the floor (replacing any before; the last wins where they overlap);
+        takes effect at the next physics step (see the module docstring). ValueError for a friction
+        that is not a positive finite number (its range is the run's, checked before)."""
+        for p in patches:
+            if not (p.friction > 0 and math.isfinite(p.friction)):
+                raise ValueError(f"friction: must be a positive finite number, got {p.friction!r}")
+        self.patches = tuple(patches)
+        self.table = patch_table(self.patches)
+        self.cache = new_wheel_cache(len(self.wheel_geoms))
+        m = self.model
+        if self.patches:
+            m.geom_friction[self.wheel_geoms, 1:] = m.geom_friction[self.floor_geom, 1:]
+            m.geom_priority[self.wheel_geoms] = self._floor_priority + 1
+            m.geom_priority[self.floor_geom] = 0
+            wheel_frictions(*self.step_args())
+        else:
+            m.geom_priority[self.wheel_geoms] = 0
+            m.geom_priority[self.floor_geom] = self._floor_priority
+
+    def step_args(self) -> tuple:
+        """The arguments of :func:`sim.floor.wheel_frictions` (and of the compiled interval's floor)."""
+        return (
+            self.table,
+            self.wheel_geoms,
+            self.data.geom_xpos,
+            self.model.geom_friction,
+            self.base_friction,
+            self.cache,
+        )
+
+    def friction_under(self, x_m: float, y_m: float) -> float:
+        """The friction of the floor at (x, y) (m): the last patch there, else the base friction."""
+        return float(friction_at(float(x_m), float(y_m), self.table, self.base_friction))
+
+    def patch_under(self, x_m: float, y_m: float) -> int:
+        """Index into :attr:`patches` of the patch that sets the friction at (x, y) (m), or -1."""
+        return int(patch_index_at(float(x_m), float(y_m), self.table))
+
+    def wheels_on_patches(self) -> float:
+        """The share of the wheels whose centre (their contact) lies on a patch now (0 to 1)."""
+        return self.under(0.0, 0.0)[2] if self.patches else 0.0
+
+    def under(self, x_m: float, y_m: float) -> tuple[float, int, float, float, float, float]:
+        """What the floor is under the snake: the friction at (x, y) (m) and the index of the patch
+        there (-1: the base), the share of the wheels on patches, and the least, mean and largest
+        friction under the wheels in the last step (:func:`sim.floor.floor_under`)."""
+        table, wheels, xpos, friction, base, _ = self.step_args()
+        return floor_under(table, wheels, xpos, friction, base, float(x_m), float(y_m))
+
+    def wheel_friction(self) -> np.ndarray:
+        """The sliding friction of each wheel's contact in the last physics step, shape (n_wheels,)."""
+        if not self.patches:
+            return np.full(len(self.wheel_geoms), self.base_friction)
+        return self.model.geom_friction[self.wheel_geoms, 0].copy()
