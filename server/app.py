@@ -46,6 +46,34 @@ from server.viewer.views import ViewRegistry
 log = logging.getLogger("snakecpg.server")
 
 
+def import_anyio_now() -> None:
+    """Import every part of anyio (what Starlette runs on) in this thread, now.
+
+    anyio imports its parts lazily, on first use, and its lazy importer parses its own source with
+    ``ast`` when a part first loads (so does pytest, rewriting a plugin's modules in the tests).
+    CPython 3.11 cannot build Python ASTs in two threads at once ("SystemError: AST constructor
+    recursion depth mismatch"), and the server's threads (the event loop, its thread pool, the
+    worker) would otherwise meet those first uses concurrently."""
+    import importlib
+    import pkgutil
+
+    import anyio
+
+    for info in pkgutil.walk_packages(anyio.__path__, "anyio."):
+        if "pytest" in info.name:
+            continue
+        try:
+            module = importlib.import_module(info.name)
+        except ImportError:  # an optional backend (trio) that is not installed
+            continue
+        for name in dir(module):
+            with contextlib.suppress(Exception):
+                getattr(module, name)
+
+
+import_anyio_now()
+
+
 def _web_dir() -> Path:
     try:
         return Path(str(resources.files("web")))
