@@ -16,6 +16,7 @@ from conftest import wait_for_status
 from fastapi.testclient import TestClient
 
 from server.app import Settings, create_app
+from server.live.pacing import MAX_LAG_S
 
 
 def wait_for(client, predicate, timeout=20.0):
@@ -169,8 +170,12 @@ def test_real_time_speed_is_paced(client, running):
     s0 = wait_for(client, lambda st: st["sim_time_s"] > 0)["sim_time_s"]
     t0 = time.perf_counter()
     wait_for(client, lambda st: st["sim_time_s"] >= s0 + 3.0)  # it advances...
-    # ...and never faster than 10 sim s per wall s (one step of slack).
-    assert client.get("/api/status").json()["sim_time_s"] - s0 <= 10 * (time.perf_counter() - t0) + 0.1 + 1e-9
+    # ...and never faster than 10 sim s per wall s: one step of slack, and the catch-up the pacer
+    # allows after a stall of the machine (up to MAX_LAG_S of wall time behind, then re-anchored).
+    slack = 0.1 + 10 * MAX_LAG_S
+    assert (
+        client.get("/api/status").json()["sim_time_s"] - s0 <= 10 * (time.perf_counter() - t0) + slack + 1e-9
+    )
 
 
 @pytest.mark.parametrize(
