@@ -2,7 +2,8 @@
 
 Starts ``snakecpg serve`` on free ports with a temporary runs folder (the paper's run starts at once),
 lets it train at max speed until sim time ``--until-s`` (past the friction drop at 1000 s: about a
-minute on 2 cores), opens the dashboard in Debian's chromium (1400 x 900 by default), waits until
+minute on 2 cores), lays a strip of carpet across the path ahead and a concrete disc beside it
+(``--no-floor``: not), opens the dashboard in Debian's chromium (1400 x 900 by default), waits until
 the 3D view and the weight curves have drawn, saves a PNG down to the curves' time axis and stops the
 server::
 
@@ -29,10 +30,10 @@ if str(ROOT) not in sys.path:  # run by its path, ``python server/tools/screensh
 
 try:  # the tools' own homes (server/tools/)
     from server.tools.browser import CHROMIUM, CHROMIUM_ARGS
-    from server.tools.served import post, start_server, stop_server, wait_status
+    from server.tools.served import get_json, post, start_server, stop_server, wait_status
 except ImportError:  # the flat server/ of before: the same functions
     from server.bench import CHROMIUM, CHROMIUM_ARGS
-    from server.served import post, start_server, stop_server, wait_status
+    from server.served import get_json, post, start_server, stop_server, wait_status
 
 DEFAULT_OUT = ROOT / "docs" / "img" / "dashboard.png"
 TIMEOUT_MS = 60_000
@@ -55,6 +56,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--settle-s", type=float, default=4.0, help="wall seconds the page draws before the picture"
     )
     parser.add_argument("--colors", type=int, default=256, help="palette size of the PNG (0: full colour)")
+    parser.add_argument(
+        "--no-floor",
+        dest="floor",
+        action="store_false",
+        help="leave the floor uniform (by default a strip of carpet is laid across the path just ahead "
+        "of the snake, and a concrete disc beside it, when the page opens)",
+    )
     return parser.parse_args(argv)
 
 
@@ -68,6 +76,28 @@ def shrink_png(png: bytes, colors: int) -> bytes:
     out = io.BytesIO()
     image.quantize(colors=colors, method=Image.Quantize.MEDIANCUT).save(out, format="PNG", optimize=True)
     return out.getvalue()
+
+
+def lay_floor(base: str) -> None:
+    """A strip of carpet (friction 2.0) 2 m deep across the path 3 m ahead of the head, and a disc of
+    concrete (1.0) beside the path (the run is on friction 0.1 by then): the Floor card, the
+    patches in the 3D view and, as the head reaches the strip, the trail's colour."""
+    import math
+
+    st = get_json(base, "/api/status")
+    end = get_json(base, f"/api/runs/{st['run_id']}/timeline")["t_end_s"]  # the last logged step
+    x, y = get_json(base, f"/api/runs/{st['run_id']}/pose?t_s={end}")["head_xy"]
+    h = math.radians(st["heading_deg"])
+    ahead = (math.cos(h), math.sin(h))
+    left = (-ahead[1], ahead[0])
+    strip = {"shape": "rect", "size_x_m": 2.0, "size_y_m": 3.0, "angle_deg": math.degrees(h), "friction": 2.0}
+    post(base, "/api/floor/patches", {**strip, "x_m": x + 4.0 * ahead[0], "y_m": y + 4.0 * ahead[1]})
+    disc = {"shape": "disc", "radius_m": 0.5, "friction": 1.0}  # to the right, where the camera looks
+    post(
+        base,
+        "/api/floor/patches",
+        {**disc, "x_m": x + 2 * ahead[0] - left[0], "y_m": y + 2 * ahead[1] - left[1]},
+    )
 
 
 def take(args: argparse.Namespace) -> bytes:
@@ -99,6 +129,8 @@ def take(args: argparse.Namespace) -> bytes:
                 wait_status(base, lambda st: st["viewers"] >= 1, 30)
                 # Real time while the picture is taken, so the snake is drawn where the status says.
                 post(base, "/api/speed", {"factor": 1})
+                if args.floor:
+                    lay_floor(base)
                 page.wait_for_timeout(args.settle_s * 1000)
                 # Down to the curves' bottom edge (their time axis), whatever the viewport's height.
                 curves = page.locator("section.curves").bounding_box()
