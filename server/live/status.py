@@ -73,6 +73,26 @@ class FloorPatch(_Frozen):
     friction: float
 
 
+class FloorView:
+    """The live run's floor as the status shows it: its patches as :class:`FloorPatch` es, rebuilt
+    only when the floor changes (building 64 of them after every step would cost about a
+    millisecond a step)."""
+
+    def __init__(self) -> None:
+        self._key: tuple[str, int] | None = None
+        self._patches: list[FloorPatch] = []
+
+    def of(self, trainer: Trainer | None) -> list[FloorPatch]:
+        """The patches of ``trainer``'s floor now ([] without a run)."""
+        if trainer is None:
+            return []
+        key = (trainer.run_id, trainer.floor.version)
+        if key != self._key:
+            self._key = key
+            self._patches = [FloorPatch.model_construct(**p) for p in trainer.floor.snapshot()]
+        return self._patches
+
+
 class Status(_Frozen):
     """The live run, as the worker last saw it (between two control steps)."""
 
@@ -169,10 +189,12 @@ def status_of(
     pacer: Pacer,
     error: str | None,
     last_friction: FrictionChange | None,
+    floor: list[FloorPatch] | None = None,
 ) -> Status:
     """The status of the worker's ``trainer`` after step record ``rec`` (or its last one). Runs in the
     worker thread, after every step: built without validation (the values are the worker's own, of
-    the right types), a few microseconds."""
+    the right types), a few microseconds. ``floor``: the run's patches as :class:`FloorView` keeps
+    them (rebuilt only when they change)."""
     t = trainer
     if starting:
         state = RunState.STARTING
@@ -183,6 +205,9 @@ def status_of(
     else:
         state = t.state
     fields: dict[str, Any] = {
+        # Every field with a default factory is given: pydantic's model_construct inspects a
+        # missing one's factory, 0.12 ms a call, after every step.
+        "floor": floor or [],
         "state": state,
         "speed": pacer.label,
         "speed_factor": pacer.speed,
@@ -201,8 +226,7 @@ def status_of(
             seed=t.cfg.seed,
             floor_version=t.floor.version,
         )
-        if t.floor.patches:
-            fields["floor"] = [FloorPatch.model_construct(**p) for p in t.floor.snapshot()]
+
         w = last.weights if last is not None else t.weights
         fields["weights"] = Weights.model_construct(w1=float(w[0]), w2=float(w[1]), w3=float(w[2]))
         if last is not None:

@@ -41,7 +41,7 @@ from server.live.history import DownsampledHistory, TrailBuffer
 from server.live.interventions import FrictionChanges, change_floor
 from server.live.pacing import Pacer, RateMeter
 from server.live.publisher import NullPublisher, Publisher
-from server.live.status import CURVE_COLUMNS, Curves, Status, curve_row, curves_of, status_of
+from server.live.status import CURVE_COLUMNS, Curves, FloorView, Status, curve_row, curves_of, status_of
 from sim.coupled import NumericalFault
 
 log = logging.getLogger("snakecpg.server")
@@ -95,6 +95,7 @@ class TrainingWorker(threading.Thread):
         self.steps_done = 0
         self._published_trail_at = -1
         self._published_floor: tuple[str, int] | None = None
+        self._floor_view = FloorView()
         self._update_snapshot()
 
     # ------------------------------------------------------------------ other threads
@@ -344,6 +345,7 @@ class TrainingWorker(threading.Thread):
             pacer=self.pacer,
             error=self._error,
             last_friction=self._friction.last,
+            floor=self._floor_view.of(self._trainer),
         )
         with self._lock:
             self._snapshot = snapshot
