@@ -22,7 +22,7 @@ import numpy as np
 from learning.config import RunConfig, from_record
 from learning.crossings import run_crossings
 from learning.floor import floor_at, floor_history
-from learning.run_folder import read_config, read_events, read_floor, read_metrics, read_summary
+from learning.run_folder import CONFIG_FILE, read_config, read_events, read_floor, read_metrics, read_summary
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,8 @@ class Run:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        if not (self.path / "config.json").is_file():
-            raise FileNotFoundError(f"{self.path}: not a run folder (no config.json)")
+        if not (self.path / CONFIG_FILE).is_file():
+            raise FileNotFoundError(f"{self.path}: not a run folder (no {CONFIG_FILE})")
         doc = read_config(self.path)
         self.run_id: str = doc["run_id"]
         self.seed: int = doc["seed"]
@@ -151,9 +151,7 @@ class Experiment:
     def runs(self) -> dict[str, Run]:
         """Every run that has a folder, by id."""
         return {
-            i: Run(self._runs_dir / i)
-            for i in self.run_ids()
-            if (self._runs_dir / i / "config.json").is_file()
+            i: Run(self._runs_dir / i) for i in self.run_ids() if (self._runs_dir / i / CONFIG_FILE).is_file()
         }
 
     def report(self) -> dict[str, Any]:
