@@ -186,14 +186,19 @@ def floor_history(
 ) -> list[tuple[float, list]]:
     """The floor of a run through time, from its config's patches and its events.jsonl: (sim time
     s, the patches from then on, each a table with its ``id``) for the start and after each batch of
-    ``floor_changed`` events (the changes of one step come as one entry)."""
+    ``floor_changed`` events (the changes of one step come as one entry). An event it cannot read
+    (a file edited by hand, another program's) is skipped, as read_events skips a torn line."""
     patches = dict(enumerate(config_patches))
     out: list[tuple[float, list]] = [(0.0, _tables(patches))]
     for e in events:
         if e.get("event") != "floor_changed":
             continue
-        FloorControl.apply_change(patches, e)
-        entry = (float(e["t_s"]), _tables(patches))
+        try:
+            t_s = float(e["t_s"])
+            FloorControl.apply_change(patches, e)
+        except (KeyError, TypeError, ValueError):
+            continue
+        entry = (t_s, _tables(patches))
         if out[-1][0] == entry[0]:
             out[-1] = entry
         else:

@@ -84,7 +84,7 @@ class Patch:
 
     def contains(self, x: float, y: float) -> bool:
         """Whether the point (x, y) (m) lies on this patch (its edge included)."""
-        return friction_at(x, y, patch_table([self]), -1.0) != -1.0
+        return patch_index_at(x, y, patch_table([self])) == 0
 
     def text(self) -> str:
         """This patch in the text form :func:`parse_patches` reads."""
@@ -162,23 +162,6 @@ def patch_table(patches: Sequence[Patch]) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
-def friction_at(x: float, y: float, table: np.ndarray, base: float) -> float:
-    """The friction at (x, y) (m): the last patch of ``table`` (:func:`patch_table`) holding the
-    point, else ``base``."""
-    for k in range(table.shape[0] - 1, -1, -1):
-        dx = x - table[k, COL_X]
-        dy = y - table[k, COL_Y]
-        if table[k, COL_SHAPE] == 0.0:
-            c = table[k, COL_COS]
-            s = table[k, COL_SIN]
-            if abs(dx * c + dy * s) <= table[k, COL_HALF_X] and abs(-dx * s + dy * c) <= table[k, COL_HALF_Y]:
-                return table[k, COL_MU]
-        elif dx * dx + dy * dy <= table[k, COL_HALF_Y]:
-            return table[k, COL_MU]
-    return base
-
-
-@numba.njit(cache=True, nogil=True)
 def patch_index_at(x: float, y: float, table: np.ndarray) -> int:
     """Index into ``table`` of the patch that sets the friction at (x, y), or -1 (the base)."""
     for k in range(table.shape[0] - 1, -1, -1):
@@ -192,6 +175,14 @@ def patch_index_at(x: float, y: float, table: np.ndarray) -> int:
         elif dx * dx + dy * dy <= table[k, COL_HALF_Y]:
             return k
     return -1
+
+
+@numba.njit(cache=True, nogil=True)
+def friction_at(x: float, y: float, table: np.ndarray, base: float) -> float:
+    """The friction at (x, y) (m): that of the last patch of ``table`` (:func:`patch_table`) holding
+    the point (:func:`patch_index_at`), else ``base``."""
+    k = patch_index_at(x, y, table)
+    return table[k, COL_MU] if k >= 0 else base
 
 
 MARGIN_SLACK_M = 1e-9
@@ -229,9 +220,9 @@ def patch_and_margin(x: float, y: float, table: np.ndarray) -> tuple[int, float]
             # inside: the nearer side; outside: the distance to the rectangle
             edge = -max(ou, ov) if inside else math.sqrt(max(ou, 0.0) ** 2 + max(ov, 0.0) ** 2)
         else:
-            d = math.sqrt(dx * dx + dy * dy)
-            inside = d * d <= table[k, COL_HALF_Y]
-            edge = abs(d - table[k, COL_HALF_X])
+            d2 = dx * dx + dy * dy
+            inside = d2 <= table[k, COL_HALF_Y]  # patch_index_at's very test, so the winner is its
+            edge = abs(math.sqrt(d2) - table[k, COL_HALF_X])
         margin = min(margin, edge)
         if inside:
             return k, margin

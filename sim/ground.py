@@ -44,6 +44,9 @@ class Ground:
         """:func:`sim.floor.patch_table` of the patches (what the compiled step reads)."""
         self.cache = new_wheel_cache(len(wheel_geoms))
         """Each wheel's last look-up and how far it may move before the next (:func:`wheel_frictions`)."""
+        # Views into mjData and mjModel: their memory is fixed for their life (as CoupledSystem's).
+        self._geom_xpos = data.geom_xpos
+        self._geom_friction = model.geom_friction
 
     @property
     def base_friction(self) -> float:
@@ -75,8 +78,8 @@ class Ground:
         return (
             self.table,
             self.wheel_geoms,
-            self.data.geom_xpos,
-            self.model.geom_friction,
+            self._geom_xpos,
+            self._geom_friction,
             self.base_friction,
             self.cache,
         )

@@ -38,18 +38,24 @@ Angle = Annotated[float, Field(strict=True, ge=-360.0, le=360.0, allow_inf_nan=F
 PatchId = Annotated[int, Path(ge=0, le=2**31, description="the patch's id in the live run")]
 
 
-class PatchRequest(BaseModel):
-    """A new patch: a rectangle (centre, size, rotation) or a disc (centre, radius), world metres."""
+class PatchTemplate(BaseModel):
+    """A patch but for its centre: what the page's form gives, and what a click on the floor places
+    (where the click meets the floor)."""
 
     model_config = ConfigDict(extra="forbid")
     shape: Literal["rect", "disc"] = "rect"
-    x_m: Centre = Field(description="x of the centre (m)")
-    y_m: Centre = Field(description="y of the centre (m)")
     size_x_m: Side = Field(1.0, description="a rectangle's length along its own x axis (m)")
     size_y_m: Side = Field(1.0, description="a rectangle's length along its own y axis (m)")
     angle_deg: Angle = Field(0.0, description="a rectangle's rotation, counter-clockwise (deg)")
     radius_m: Radius = Field(0.5, description="a disc's radius (m)")
     friction: Friction
+
+
+class PatchRequest(PatchTemplate):
+    """A new patch: a rectangle (centre, size, rotation) or a disc (centre, radius), world metres."""
+
+    x_m: Centre = Field(description="x of the centre (m)")
+    y_m: Centre = Field(description="y of the centre (m)")
 
 
 class PatchUpdate(BaseModel):

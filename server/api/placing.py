@@ -10,15 +10,12 @@ so it takes no token itself.
 
 from __future__ import annotations
 
-from typing import Literal
-
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
-from learning.config import Friction
 from server.api.deps import ServerState, State
 from server.api.errors import unprocessable
-from server.api.floor import Angle, Radius, Side
+from server.api.floor import PatchTemplate
 from server.viewer.views import VIEW_KEY_RE
 
 router = APIRouter(prefix="/api/views", tags=["timeline", "floor"])
@@ -27,18 +24,6 @@ TOKEN_REFUSAL = (
     "this server has an access token and the 3D view has no login, so clicks there change nothing: "
     "add patches with the Floor card's form (POST /api/floor/patches)"
 )
-
-
-class PatchTemplate(BaseModel):
-    """The patch a click places, all but its centre (which is where the click meets the floor)."""
-
-    model_config = ConfigDict(extra="forbid")
-    shape: Literal["rect", "disc"] = "rect"
-    size_x_m: Side = Field(1.0, description="a rectangle's length along its own x axis (m)")
-    size_y_m: Side = Field(1.0, description="a rectangle's length along its own y axis (m)")
-    angle_deg: Angle = Field(0.0, description="a rectangle's rotation, counter-clockwise (deg)")
-    radius_m: Radius = Field(0.5, description="a disc's radius (m)")
-    friction: Friction
 
 
 class PlacingRequest(BaseModel):

@@ -115,8 +115,10 @@ class Status(_Frozen):
     seed: int | None = None
     real_time_factor: float = Field(0.0, description="sim seconds per wall second over the last 2 s")
     viewers: int = Field(0, description="browsers connected to the 3D view")
+    # A plain [] (pydantic copies it), not a default factory: model_construct, after every step,
+    # inspects a missing field's factory (0.1 ms a call, against 3 us).
     floor: list[FloorPatch] = Field(
-        default_factory=list, description="the floor's patches now, in the order added ([]: uniform)"
+        [], description="the floor's patches now, in the order added ([]: uniform)"
     )
     floor_version: int = Field(0, description="counts the floor's changes in this run")
     head_friction: float | None = Field(None, description="the friction under the head now")
@@ -205,9 +207,6 @@ def status_of(
     else:
         state = t.state
     fields: dict[str, Any] = {
-        # Every field with a default factory is given: pydantic's model_construct inspects a
-        # missing one's factory, 0.12 ms a call, after every step.
-        "floor": floor or [],
         "state": state,
         "speed": pacer.label,
         "speed_factor": pacer.speed,
@@ -226,6 +225,8 @@ def status_of(
             seed=t.cfg.seed,
             floor_version=t.floor.version,
         )
+        if floor:
+            fields["floor"] = floor
 
         w = last.weights if last is not None else t.weights
         fields["weights"] = Weights.model_construct(w1=float(w[0]), w2=float(w[1]), w3=float(w[2]))

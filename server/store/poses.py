@@ -118,11 +118,7 @@ class RunPoses:
                     out.append(Change(float(ev["t_s"]), "target", float(ev["target_heading_deg"])))
             except (KeyError, TypeError, ValueError):
                 continue
-        try:
-            floor = floor_history(self.cfg.floor_patches, events)
-        except (KeyError, TypeError, ValueError):  # a floor event it cannot read: the config's floor
-            floor = floor_history(self.cfg.floor_patches, [])
-        self._changes, self._floor = tuple(out), floor
+        self._changes, self._floor = tuple(out), floor_history(self.cfg.floor_patches, events)
         self._events_size = size
 
     def conditions_at(self, t_s: float) -> tuple[float, float]:
