@@ -287,3 +287,22 @@ def test_a_wheel_that_skips_the_look_up_writes_exactly_what_the_full_look_up_giv
             full = [friction_at(x, y, table, 0.7) for x, y in xpos[:, :2]]
             assert friction[:, 0].tolist() == full
     assert skipped > 5 * tested, (skipped, tested)
+
+
+def test_a_floor_event_that_cannot_be_read_is_skipped():
+    """floor_history reads events.jsonl as the server and the notebook see it: a floor_changed event
+    with a missing op, a bad patch or no time is skipped (as a torn line is), the others kept."""
+    ok = {
+        "t_s": 2.0,
+        "event": "floor_changed",
+        "op": "add",
+        "id": 1,
+        "patch": {"shape": "disc", "friction": 2.0},
+    }
+    bad = [
+        {"t_s": 1.0, "event": "floor_changed", "id": 1},
+        {"t_s": 1.5, "event": "floor_changed", "op": "add", "id": 2, "patch": {"colour": "red"}},
+        {"event": "floor_changed", "op": "clear"},
+    ]
+    history = floor_history((Patch(friction=ICE),), [*bad, ok])
+    assert [(t, [p["id"] for p in ps]) for t, ps in history] == [(0.0, [0]), (2.0, [0, 1])]
