@@ -551,6 +551,7 @@ def test_the_paired_rule_dithers_only_while_learning_and_keeps_the_papers_rule_o
     assert max(means) - min(means) == pytest.approx(0.04, abs=1e-3)
 
 
+@pytest.mark.slow  # 18 s of training: the fast suite's longest test, kept out of its 3 minutes
 def test_on_the_real_plant_the_paired_rule_climbs_where_the_floor_pays():
     """Friction 1, aligned start, 200 s: the reward rises with w3 to the band's top there
     (``snakecpg landscape``: +0.69 at w3 = 0, +0.92 at +0.15), and the paired rule takes w3 a third
