@@ -41,8 +41,8 @@ $(CHROMIUM):
 	fi
 
 lint: $(TEST_STAMP)
-	$(BIN)/ruff check sim learning server tests
-	$(BIN)/ruff format --check sim learning server tests
+	$(BIN)/ruff check snakecpg sim learning server tests
+	$(BIN)/ruff format --check snakecpg sim learning server tests
 
 test: $(TEST_STAMP) lint
 	$(BIN)/python -m pytest -m "$(FAST)"

@@ -2,7 +2,7 @@
 with policy-gradient eligibility traces (eqs. 6-8).
 
 The agent never resets: the paper's task is one continuing run in a changing environment. The
-critic's basis, :class:`CriticConfig` and :class:`GaussianGridBasis`, is :mod:`learning.critic`'s
+critic's basis, :class:`CriticConfig` and :class:`GaussianGridBasis`, is :mod:`snakecpg.learning.critic`'s
 (importable from here too).
 """
 
@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from learning.critic import CriticConfig, GaussianGridBasis
+from snakecpg.learning.critic import CriticConfig, GaussianGridBasis
 
 
 @dataclass(frozen=True)

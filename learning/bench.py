@@ -10,7 +10,7 @@
     + the pose log; (c0) the same without the pose log (``pose_log`` off): (c)/(c0) is what the
     pose log costs.
 (cF) (c) on the largest floor allowed, laid to keep the look-up busy (:func:`costliest_floor`:
-    :data:`sim.floor.MAX_PATCHES` patches, 63 of them stripes across the path, every one with the
+    :data:`snakecpg.sim.floor.MAX_PATCHES` patches, 63 of them stripes across the path, every one with the
     base's friction, so the physics is (c)'s bit for bit): (cF)/(c) is what friction in space costs
     on a heavily painted floor (docs/floor.md#cost).
 (a'*), (c*): (a') and (c) with the other wheel model (``system.model.wheel_model``: "capsule", two
@@ -30,18 +30,18 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from learning.config import RunConfig
-from learning.training import Trainer
-from sim.coupled import CoupledSystem
-from sim.cpg import CPG
-from sim.floor import MAX_PATCHES, Patch
+from snakecpg.learning.config import RunConfig
+from snakecpg.learning.training import Trainer
+from snakecpg.sim.coupled import CoupledSystem
+from snakecpg.sim.cpg import CPG
+from snakecpg.sim.floor import MAX_PATCHES, Patch
 
 
 def costliest_floor(base_friction: float) -> tuple[Patch, ...]:
     """:data:`MAX_PATCHES` patches that keep the look-up busy and change nothing: one under the whole
     path (added first) and stripes 0.2 m wide every 0.4 m across the path ahead (x 0-25 m, what a
     20 s bench run covers), all with ``base_friction``. A wheel crosses an edge every ~0.2 s, and
-    each time it tests every stripe above the one it is on (:func:`sim.floor.wheel_frictions`)."""
+    each time it tests every stripe above the one it is on (:func:`snakecpg.sim.floor.wheel_frictions`)."""
     stripes = tuple(
         Patch("rect", 0.4 * k, 0.0, size_x_m=0.2, size_y_m=2000.0, friction=base_friction)
         for k in range(MAX_PATCHES - 1)

@@ -6,10 +6,11 @@ There is one validator, :func:`from_dict`: pydantic checks what the annotations 
 numbers, pair lengths, tables where a nested config goes, unknown keys) and the dataclasses'
 ``__post_init__`` their invariants, so a config built in code is checked too; every failure is one
 :class:`ConfigError` naming the field (``learner.sigma: out of range: -0.1``). The fields give the
-flags and the API's new-run body (:mod:`learning.config_schema`, importable from here), their
+flags and the API's new-run body (:mod:`snakecpg.learning.config_schema`, importable from here), their
 docstrings the help texts. :data:`Friction` is the one friction range. :func:`to_dict` is
 config.json's form; :func:`identity_dict` (what an experiment's digest hashes) and
-:func:`from_record` (a recorded run's config) are :mod:`learning.config_records`', importable from here.
+:func:`from_record` (a recorded run's config) are :mod:`snakecpg.learning.config_records`', importable from
+here.
 """
 
 from __future__ import annotations
@@ -25,12 +26,12 @@ from typing import Annotated, Any
 
 from pydantic import Field, TypeAdapter, ValidationError
 
-from learning.agent import LearnerConfig
-from learning.critic import CriticConfig
-from sim.coupled import CoupledConfig, MuscleConfig
-from sim.cpg import CPGConfig
-from sim.floor import MAX_PATCHES, Patch, parse_patches
-from sim.model import SnakeModelConfig
+from snakecpg.learning.agent import LearnerConfig
+from snakecpg.learning.critic import CriticConfig
+from snakecpg.sim.coupled import CoupledConfig, MuscleConfig
+from snakecpg.sim.cpg import CPGConfig
+from snakecpg.sim.floor import MAX_PATCHES, Patch, parse_patches
+from snakecpg.sim.model import SnakeModelConfig
 
 MAX_FRICTION = 10.0
 """Largest accepted friction coefficient (a rubber wheel on concrete is about 1)."""
@@ -354,11 +355,11 @@ _RECORD_NAMES = frozenset({"identity_dict", "RECORDED_BEFORE", "from_record"})
 
 def __getattr__(name: str) -> Any:
     if name in _SCHEMA_NAMES:
-        from learning import config_schema
+        from snakecpg.learning import config_schema
 
         return getattr(config_schema, name)
     if name in _RECORD_NAMES:
-        from learning import config_records
+        from snakecpg.learning import config_records
 
         return getattr(config_records, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

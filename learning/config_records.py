@@ -1,7 +1,7 @@
 """What a config means across versions of the project: the part of it an experiment's digest
 hashes (:func:`identity_dict`, leaving out fields added later while they are at their inert value)
 and the config of a recorded run (:func:`from_record`, giving a field the record predates the value
-it had then). Both are importable from :mod:`learning.config`.
+it had then). Both are importable from :mod:`snakecpg.learning.config`.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import json
 from collections.abc import Callable
 from typing import Any
 
-from learning.config import RunConfig, from_dict, to_dict
+from snakecpg.learning.config import RunConfig, from_dict, to_dict
 
 _INERT_LEARNER_FIELDS: dict[str, Callable[[dict[str, Any]], bool]] = {
     # w3's own trace decay while it is the shared one (the same runs bit for bit)

@@ -1,10 +1,10 @@
 """The configuration tree's leaf fields, for the command line's flags and the API's request bodies.
 
 :func:`config_fields` lists every leaf field under a config dataclass (by default the run's,
-:class:`learning.config.RunConfig`) with its type, default and docstring; ``server/cli.py`` makes one
+:class:`snakecpg.learning.config.RunConfig`) with its type, default and docstring; ``server/cli.py`` makes one
 flag of each. :func:`patch_model` is a pydantic model of a partial config, every field optional,
 which documents and type-checks the API's new-run body. The field docstrings become both help texts.
-Every name here is importable from :mod:`learning.config` too, where it was before.
+Every name here is importable from :mod:`snakecpg.learning.config` too, where it was before.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, StrictStr, create_model
 
-from learning.config import RunConfig, _adapter
-from sim.floor import MAX_PATCHES, Patch
+from snakecpg.learning.config import RunConfig, _adapter
+from snakecpg.sim.floor import MAX_PATCHES, Patch
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ def is_schedule(annotation: Any) -> bool:
 
 
 def is_patches(annotation: Any) -> bool:
-    """Whether ``annotation`` is the floor's, a tuple of :class:`sim.floor.Patch`."""
+    """Whether ``annotation`` is the floor's, a tuple of :class:`snakecpg.sim.floor.Patch`."""
     return annotation == tuple[Patch, ...]
 
 

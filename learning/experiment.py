@@ -1,9 +1,9 @@
-"""Kept for users' imports: the single training run's module is :mod:`learning.training`, and
-``run_experiment`` is :func:`learning.training.train` (an *experiment* is now a grid of runs,
-:mod:`learning.experiments`)."""
+"""Kept for users' imports: the single training run's module is :mod:`snakecpg.learning.training`, and
+``run_experiment`` is :func:`snakecpg.learning.training.train` (an *experiment* is now a grid of runs,
+:mod:`snakecpg.learning.experiments`)."""
 
-from learning.run_folder import METRIC_COLUMNS
-from learning.training import BodyPose, StepRecord, Trainer, train
+from snakecpg.learning.run_folder import METRIC_COLUMNS
+from snakecpg.learning.training import BodyPose, StepRecord, Trainer, train
 
 run_experiment = train
 

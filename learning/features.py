@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from sim.coupled import IntervalResult
+    from snakecpg.sim.coupled import IntervalResult
 
 
 def wrap_angle(angle_rad: float) -> float:

@@ -1,12 +1,13 @@
 """A run's floor: its patches by id, the changes asked for while it runs, and what it logs.
 
-A :class:`FloorControl` belongs to one :class:`learning.training.Trainer`. The config's patches
+A :class:`FloorControl` belongs to one :class:`snakecpg.learning.training.Trainer`. The config's patches
 (``floor_patches``) get ids 0, 1, ...; each patch added later gets the next id. A change (add, update,
 remove, clear) is checked when asked for, against the floor as it will be once every change already
 asked for is applied, and is applied at the start of the next control step, where it is logged in
 events.jsonl as a ``floor_changed`` event (op, id, patch, source) that ``snakecpg replay`` applies
 again at the same sim time. While the floor has or had patches, each logged step also writes a row of
-:data:`FLOOR_COLUMNS` to floor.csv. What a crossing did is :mod:`learning.crossings`' (docs/floor.md).
+:data:`FLOOR_COLUMNS` to floor.csv. What a crossing did is :mod:`snakecpg.learning.crossings`'
+(docs/floor.md).
 """
 
 from __future__ import annotations
@@ -14,11 +15,11 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING, Any
 
-from learning.config import ConfigError, check_friction
-from sim.floor import MAX_PATCHES, Patch
+from snakecpg.learning.config import ConfigError, check_friction
+from snakecpg.sim.floor import MAX_PATCHES, Patch
 
 if TYPE_CHECKING:
-    from sim.coupled import CoupledSystem
+    from snakecpg.sim.coupled import CoupledSystem
 
 FLOOR_COLUMNS = (
     "t_s",

@@ -39,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from learning import features as feat
-from learning.config import RunConfig
-from learning.pool import map_jobs
+from snakecpg.learning import features as feat
+from snakecpg.learning.config import RunConfig
+from snakecpg.learning.pool import map_jobs
 
 SCAN_FRICTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0, 2.0)
 """Frictions of the default scan: from ice-like to rubber on rough concrete."""
@@ -67,7 +67,7 @@ class GaitRun:
 
 def measure(cfg: RunConfig, run: GaitRun, seconds: float = 30.0, settle_s: float = 5.0) -> dict[str, Any]:
     """One row of the scan (see the module docstring for its fields)."""
-    from sim.coupled import CoupledSystem
+    from snakecpg.sim.coupled import CoupledSystem
 
     system = CoupledSystem(cfg.system)
     system.reset(heading_rad=0.0, target_heading_rad=0.0)
@@ -133,7 +133,7 @@ def heading_wander(
     After ``settle_s``, ``wander_deg_s`` is the root mean square of the heading's turn rate over
     consecutive WANDER_WINDOW_S windows (deg/s): about 0 for a snake that keeps its heading, large
     for one that random-walks or spins."""
-    from learning.training import Trainer
+    from snakecpg.learning.training import Trainer
 
     trainer = Trainer(cfg.frozen_policy((0.0, 0.0, 0.0), friction, seed, settle_s + seconds), plots=False)
     dt = cfg.system.control_interval_s
@@ -207,7 +207,7 @@ def drive_step_response(
     sign is what the learner's discounted return says of the higher drive), its undiscounted mean
     over the last 15 s (``steady_gain``, the landscape's answer) and ``pays_after_s``: the time from
     which on every 1 s running mean of the change is positive (None if the last one is not)."""
-    from sim.coupled import CoupledSystem
+    from snakecpg.sim.coupled import CoupledSystem
 
     system = CoupledSystem(cfg.system)
     system.reset(heading_rad=0.0, target_heading_rad=0.0)

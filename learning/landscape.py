@@ -4,7 +4,7 @@ For a policy (w1, w2, w3) at friction mu:
 
 * **the landscape** is the frozen mean reward eq. (9) at each w3 of a grid over the whole drive band
   (``learner.drive_min - drive_offset`` to ``drive_max - drive_offset``, both ends included), the
-  policy's steering gains w1, w2 kept. *Frozen* is :func:`learning.experiments.evaluate_policy`:
+  policy's steering gains w1, w2 kept. *Frozen* is :func:`snakecpg.learning.experiments.evaluate_policy`:
   learning off, the exploration noise on, an aligned start, ``settle_s + seconds`` simulated s, the
   mean over t > ``settle_s``, the policy's seed;
 * **best in band** is the landscape's largest mean reward, and the w3 that earned it;
@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from learning.config import ConfigError, RunConfig, check_friction, from_record
-from learning.pool import map_jobs
-from learning.run_folder import read_config, read_metrics
+from snakecpg.learning.config import ConfigError, RunConfig, check_friction, from_record
+from snakecpg.learning.pool import map_jobs
+from snakecpg.learning.run_folder import read_config, read_metrics
 
 DEFAULT_POINTS = 7
 """w3 values in the grid by default (the band's ends included)."""
@@ -59,7 +59,7 @@ class Policy:
 
 
 def w3_band(cfg: RunConfig) -> tuple[float, float]:
-    """The band of w3 of ``cfg``'s learner (:attr:`learning.agent.LearnerConfig.w3_band`)."""
+    """The band of w3 of ``cfg``'s learner (:attr:`snakecpg.learning.agent.LearnerConfig.w3_band`)."""
     return cfg.learner.w3_band
 
 
@@ -98,7 +98,7 @@ def policy_from_run(run_dir: str | Path, at_s: float | None = None) -> tuple[Run
 
 
 def _evaluate(task: tuple) -> dict[str, float]:
-    from learning.experiments.reproduction import evaluate_policy
+    from snakecpg.learning.experiments.reproduction import evaluate_policy
 
     return evaluate_policy(*task)
 
@@ -227,7 +227,7 @@ def format_regrets(results: list[dict[str, Any]]) -> str:
 
 TABLE_FILE = Path(__file__).with_name("landscape_table.json")
 """The shipped landscape table: best in band across frictions for the default config
-(:func:`write_table` made it; ``python -m learning.landscape`` remakes it)."""
+(:func:`write_table` made it; ``python -m snakecpg.learning.landscape`` remakes it)."""
 TABLE_FRICTIONS = (0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 2.0, 5.0, 10.0)
 """The frictions of the shipped table: the range a user can set, (0, 10]."""
 TABLE_STEERING = (-0.0015, 0.001)
@@ -256,7 +256,7 @@ def write_table(path: Path = TABLE_FILE, jobs: int = 2) -> dict[str, Any]:
     policy = Policy((*TABLE_STEERING, 0.0), seed=0)
     results = landscapes([(cfg, policy, mu) for mu in TABLE_FRICTIONS], jobs=jobs)
     table = {
-        "command": "python -m learning.landscape (learning/landscape.py: write_table)",
+        "command": "python -m snakecpg.learning.landscape (learning/landscape.py: write_table)",
         "steering": list(TABLE_STEERING),
         "seed": 0,
         "settle_s": DEFAULT_SETTLE_S,

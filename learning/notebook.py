@@ -1,7 +1,7 @@
 """Runs and experiments in a notebook: ``open_run(folder)`` and ``open_experiment(folder)``.
 
 A :class:`Run` reads one run folder (docs/run-folder.md) on demand: its config (as it ran, a
-:class:`~learning.config.RunConfig`), ``metrics`` (metrics.csv as NumPy arrays by column, t_s in
+:class:`~snakecpg.learning.config.RunConfig`), ``metrics`` (metrics.csv as NumPy arrays by column, t_s in
 s, angles in rad), ``frame()`` (the same as a pandas DataFrame, where pandas is installed),
 ``events``, ``summary``, ``floor`` (floor.csv, or None), the floor at a time, the crossings, and
 ``pose_at(t_s)``: the bodies' world poses and the motoneuron outputs at a logged step. An
@@ -19,10 +19,17 @@ from typing import Any
 
 import numpy as np
 
-from learning.config import RunConfig, from_record
-from learning.crossings import run_crossings
-from learning.floor import floor_at, floor_history
-from learning.run_folder import CONFIG_FILE, read_config, read_events, read_floor, read_metrics, read_summary
+from snakecpg.learning.config import RunConfig, from_record
+from snakecpg.learning.crossings import run_crossings
+from snakecpg.learning.floor import floor_at, floor_history
+from snakecpg.learning.run_folder import (
+    CONFIG_FILE,
+    read_config,
+    read_events,
+    read_floor,
+    read_metrics,
+    read_summary,
+)
 
 
 @dataclass(frozen=True)
@@ -101,8 +108,8 @@ class Run:
 
     def pose_at(self, t_s: float) -> Pose:
         """The snake at the logged step nearest ``t_s`` (ValueError without a pose log or a step)."""
-        from learning.pose_log import PoseLog
-        from sim.model import PoseModel
+        from snakecpg.learning.pose_log import PoseLog
+        from snakecpg.sim.model import PoseModel
 
         if not PoseLog.exists(self.path):
             raise ValueError(f"{self.path}: the run has no pose log (pose_log was off)")
@@ -120,11 +127,12 @@ class Experiment:
     """One experiment folder (docs/experiments.md): its runs by id, their cells, its report."""
 
     def __init__(self, path: str | Path) -> None:
-        from learning.experiments.running import RUNS_SUBDIR, read_experiment
+        from snakecpg.learning.experiments.running import RUNS_SUBDIR, read_experiment
 
         self.path = Path(path)
         self.record, self.spec = read_experiment(self.path)
-        """experiment.json, and the experiment it holds (:class:`learning.experiments.spec.Experiment`)."""
+        """experiment.json, and the experiment it holds
+        (:class:`snakecpg.learning.experiments.spec.Experiment`)."""
         self.name: str = self.record["name"]
         self._runs_dir = self.path / RUNS_SUBDIR
 
@@ -156,7 +164,7 @@ class Experiment:
 
     def report(self) -> dict[str, Any]:
         """What ``snakecpg experiment report`` prints, as data (learning/experiments/stats.py)."""
-        from learning.experiments.stats import experiment_report
+        from snakecpg.learning.experiments.stats import experiment_report
 
         return experiment_report(self.path)
 

@@ -12,9 +12,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from learning.config import ConfigError, RunConfig, from_record
-from learning.run_folder import CONFIG_FILE, METRICS_FILE, read_config, read_events, read_metrics
-from learning.training import Trainer
+from snakecpg.learning.config import ConfigError, RunConfig, from_record
+from snakecpg.learning.run_folder import CONFIG_FILE, METRICS_FILE, read_config, read_events, read_metrics
+from snakecpg.learning.training import Trainer
 
 
 def load_run(run_dir: str | Path) -> tuple[RunConfig, list[tuple[float, float, str]], float]:

@@ -12,14 +12,14 @@ every reader.
 * :data:`EVENTS_FILE` ``events.jsonl``: run start, friction, target and floor changes,
   interventions, failure, end (flushed per event);
 * :data:`FLOOR_FILE` ``floor.csv``: only while the floor has or had patches, one row per metrics.csv
-  row, :data:`learning.floor.FLOOR_COLUMNS` (the friction under the head and the wheels), flushed
+  row, :data:`snakecpg.learning.floor.FLOOR_COLUMNS` (the friction under the head and the wheels), flushed
   with metrics.csv;
 * :data:`POSE_FILE` ``pose.bin``, :data:`MOTONEURONS_FILE` ``motoneurons.bin``: the pose log
-  (:mod:`learning.pose_log`), flushed with metrics.csv;
+  (:mod:`snakecpg.learning.pose_log`), flushed with metrics.csv;
 * :data:`SUMMARY_FILE` ``summary.json``: written at the end (see
-  :meth:`learning.training.Trainer.summary`);
+  :meth:`snakecpg.learning.training.Trainer.summary`);
 * :data:`WEIGHTS_PLOT` ``weights.png``, :data:`TRAJECTORY_PLOT` ``trajectory.png``: the paper's
-  Figs. 5 and 6 (:mod:`learning.plots`).
+  Figs. 5 and 6 (:mod:`snakecpg.learning.plots`).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from learning.pose_log import PoseLogWriter
+    from snakecpg.learning.pose_log import PoseLogWriter
 
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.csv"
@@ -51,9 +51,9 @@ TRAJECTORY_PLOT = "trajectory.png"
 LOG_FILES = (METRICS_FILE, EVENTS_FILE, CONFIG_FILE, SUMMARY_FILE, FLOOR_FILE)
 """The run's logs (text)."""
 POSE_FILES = (POSE_FILE, MOTONEURONS_FILE)
-"""The pose log (binary, :mod:`learning.pose_log`)."""
+"""The pose log (binary, :mod:`snakecpg.learning.pose_log`)."""
 PLOT_FILES = (WEIGHTS_PLOT, TRAJECTORY_PLOT)
-"""The figures drawn when the run ends (:func:`learning.plots.write_plots`)."""
+"""The figures drawn when the run ends (:func:`snakecpg.learning.plots.write_plots`)."""
 RUN_FILES = (*LOG_FILES, *POSE_FILES, *PLOT_FILES)
 """Every file a run folder can hold."""
 
@@ -111,7 +111,7 @@ def package_versions() -> dict[str, str]:
 def config_document(run_id: str, cfg: Any) -> dict[str, Any]:
     """What config.json holds: the run id, the seed, the whole config (``cfg``, a run config), the
     package versions and the UTC start time."""
-    from learning.config import to_dict
+    from snakecpg.learning.config import to_dict
 
     return {
         "run_id": run_id,
@@ -155,7 +155,7 @@ class RunFolder:
 
     def open_pose_log(self, nq: int, n_segments: int, dt_s: float, mn_every: int) -> None:
         """Start the pose log (pose.bin, motoneurons.bin), flushed together with metrics.csv."""
-        from learning.pose_log import PoseLogWriter
+        from snakecpg.learning.pose_log import PoseLogWriter
 
         self.pose = PoseLogWriter(self.path, nq, n_segments, dt_s, mn_every)
 
@@ -176,7 +176,7 @@ class RunFolder:
             self.maybe_flush()
 
     def add_pose(self, t_s: float, qpos: np.ndarray, motoneurons: np.ndarray | None) -> None:
-        """Collect one pose record (see :meth:`learning.pose_log.PoseLogWriter.add`); written by the
+        """Collect one pose record (see :meth:`snakecpg.learning.pose_log.PoseLogWriter.add`); written by the
         next flush."""
         if self.pose is not None:
             self.pose.add(t_s, qpos, motoneurons)

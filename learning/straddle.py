@@ -1,4 +1,4 @@
-"""How much a floor's change of friction pushes the snake sideways: ``python -m learning.straddle``.
+"""How much a floor's change of friction pushes the snake sideways: ``python -m snakecpg.learning.straddle``.
 
 Open loop (constant symmetric drive, no learner, no noise), from the gait's straight start: after
 ``settle_s`` on a uniform floor a strip of another friction is laid across the snake's path, its near
@@ -20,16 +20,16 @@ from typing import Any
 
 import numpy as np
 
-from learning import features as feat
-from learning.config import RunConfig
-from learning.pool import map_jobs
+from snakecpg.learning import features as feat
+from snakecpg.learning.config import RunConfig
+from snakecpg.learning.pool import map_jobs
 
 FRICTIONS = (0.05, 0.2, 2.0)
 ANGLES_DEG = (0.0, 30.0, 60.0)
 
 
 def _crawl(cfg: RunConfig, base: float, drive: float, steps: int, strip: Any = None, at: int = 0) -> dict:
-    from sim.coupled import CoupledSystem
+    from snakecpg.sim.coupled import CoupledSystem
 
     system = CoupledSystem(cfg.system)
     system.reset(heading_rad=0.0, target_heading_rad=0.0)
@@ -61,7 +61,7 @@ def crossing_push(
 ) -> dict[str, Any]:
     """One strip crossing against the reference (see the module docstring), of at most ``max_s`` after
     the strip is laid (times are None where the centroid did not get beyond it by then)."""
-    from sim.floor import Patch
+    from snakecpg.sim.floor import Patch
 
     cfg = cfg or RunConfig()
     dt = cfg.system.control_interval_s
@@ -137,7 +137,9 @@ def format_straddle(rows: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m learning.straddle", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m snakecpg.learning.straddle", description=__doc__.split("\n\n")[0]
+    )
     p.add_argument(
         "--frictions", type=float, nargs="+", default=list(FRICTIONS), help="the strips' frictions"
     )

@@ -1,15 +1,15 @@
 """Kept for users' imports: experiments (grids of runs from TOML files) are the package
-:mod:`learning.experiments`; every public name this module had is here, as an alias of its new
+:mod:`snakecpg.learning.experiments`; every public name this module had is here, as an alias of its new
 home (the renamed ones below, old name = new name)."""
 
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from learning.experiments import catalog, running, spec, stats
-from learning.experiments.catalog import shipped, shipped_dir, shipped_twin
-from learning.experiments.figures import write_figures
-from learning.experiments.running import EXPERIMENT_FILE, FIGURES_SUBDIR, RUNS_SUBDIR
-from learning.experiments.spec import (
+from snakecpg.learning.experiments import catalog, running, spec, stats
+from snakecpg.learning.experiments.catalog import shipped, shipped_dir, shipped_twin
+from snakecpg.learning.experiments.figures import write_figures
+from snakecpg.learning.experiments.running import EXPERIMENT_FILE, FIGURES_SUBDIR, RUNS_SUBDIR
+from snakecpg.learning.experiments.spec import (
     NAME_RE,
     SUCCESS_KEYS,
     Success,
@@ -17,15 +17,15 @@ from learning.experiments.spec import (
     run_id_of,
     to_toml,
 )
-from learning.experiments.stats import (
+from snakecpg.learning.experiments.stats import (
     BOOTSTRAP_SAMPLES,
     bootstrap_interval,
     format_report,
     rate_text,
     wilson_interval,
 )
-from learning.pool import map_jobs_unordered
-from learning.run_folder import PLOT_FILES, run_state
+from snakecpg.learning.pool import map_jobs_unordered
+from snakecpg.learning.run_folder import PLOT_FILES, run_state
 
 Study = spec.Experiment
 StudyRun = spec.ExperimentRun
@@ -42,7 +42,7 @@ study_report = stats.experiment_report
 
 def local_engine(jobs: int) -> Callable[[Callable, list], Iterator[dict[str, Any]]]:
     """Runs tasks in ``jobs`` processes, results as they finish
-    (:func:`learning.pool.map_jobs_unordered`)."""
+    (:func:`snakecpg.learning.pool.map_jobs_unordered`)."""
     return lambda fn, tasks: map_jobs_unordered(fn, tasks, jobs)
 
 

@@ -4,8 +4,9 @@ interval by control interval.
 A :class:`Trainer` owns one coupled system, one learner and one seeded random generator. ``step()``
 advances one control interval (act, simulate, reward, learn, log). Headless training calls it in a
 loop (:func:`train`); the dashboard's worker thread calls it too, applying user interventions
-(friction changes) between steps. What a run writes is in :mod:`learning.run_folder`; its per-phase
-statistics in :mod:`learning.phases`. A grid of runs is an experiment (:mod:`learning.experiments`).
+(friction changes) between steps. What a run writes is in :mod:`snakecpg.learning.run_folder`; its per-phase
+statistics in :mod:`snakecpg.learning.phases`. A grid of runs is an experiment
+(:mod:`snakecpg.learning.experiments`).
 """
 
 from __future__ import annotations
@@ -19,16 +20,16 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from learning import features as feat
-from learning import phases
-from learning.agent import ActorCritic
-from learning.config import RunConfig, check_friction
-from learning.crossings import run_crossings
-from learning.floor import FLOOR_COLUMNS, FloorControl
-from learning.phases import PhaseStats
-from learning.run_folder import RunFolder, config_document, new_run_id, peak_rss_mb
-from learning.states import RunState
-from sim.coupled import CoupledSystem, NumericalFault
+from snakecpg.learning import features as feat
+from snakecpg.learning import phases
+from snakecpg.learning.agent import ActorCritic
+from snakecpg.learning.config import RunConfig, check_friction
+from snakecpg.learning.crossings import run_crossings
+from snakecpg.learning.floor import FLOOR_COLUMNS, FloorControl
+from snakecpg.learning.phases import PhaseStats
+from snakecpg.learning.run_folder import RunFolder, config_document, new_run_id, peak_rss_mb
+from snakecpg.learning.states import RunState
+from snakecpg.sim.coupled import CoupledSystem, NumericalFault
 
 log = logging.getLogger("snakecpg")
 
@@ -55,7 +56,7 @@ class StepRecord:
     floor)."""
 
     def row(self) -> list[float]:
-        """The values of :data:`~learning.run_folder.METRIC_COLUMNS`, in that order: t_s, friction,
+        """The values of :data:`~snakecpg.learning.run_folder.METRIC_COLUMNS`, in that order: t_s, friction,
         target_deg, head x, y, centroid x, y, heading_rad, s1..s4, u_ln, u_rn, reward, td_error,
         value, w1..w3."""
         where = [self.t_s, self.friction, self.target_deg, *self.head_xy, *self.centroid_xy, self.heading_rad]
@@ -103,7 +104,7 @@ class Trainer:
         )
         self.system.set_friction(cfg.friction_schedule[0][1])
         self.floor = FloorControl(self.system, cfg.floor_patches)
-        """The floor's patches and the changes asked for (:mod:`learning.floor`)."""
+        """The floor's patches and the changes asked for (:mod:`snakecpg.learning.floor`)."""
         self._pending_friction: list[tuple[float, str]] = []
         self._schedule = sorted(
             [(t, "friction", v) for t, v in cfg.friction_schedule[1:]]
@@ -184,7 +185,7 @@ class Trainer:
     # ------------------------------------------------------------ control
     def request_friction(self, mu: float, source: str = "user") -> float:
         """Ask for friction ``mu`` from the next control step on; return the sim time it applies at.
-        Raises :class:`~learning.config.ConfigError` (a ValueError) outside the accepted range."""
+        Raises :class:`~snakecpg.learning.config.ConfigError` (a ValueError) outside the accepted range."""
         self._pending_friction.append((check_friction(mu), source))
         return self.sim_time_s
 
@@ -352,7 +353,7 @@ class Trainer:
             self.log_event("run_ended", state=self.state, sim_time_s=summary["sim_time_s"])
             self.folder.close(summary)
             if self.plots:
-                from learning.plots import write_plots
+                from snakecpg.learning.plots import write_plots
 
                 write_plots(self.folder.path)
         return summary

@@ -1,9 +1,13 @@
-"""The old module paths of ``server`` (before it was split into packages by job), still importable.
+"""The old module paths of the server package (before it was split into packages by job), still
+importable.
 
-``import server.worker`` gives a module holding the public names of :mod:`server.live.worker`, and
-``python -m server.bench`` runs :mod:`server.tools.bench`: users' scripts and the commands in older
-notes keep working. :data:`MOVED` is the whole table; :func:`install` (called by ``server/__init__``)
-puts the finder on ``sys.meta_path``. New code imports the new paths.
+``import snakecpg.server.worker`` gives a module holding the public names of
+:mod:`snakecpg.server.live.worker`, and ``python -m snakecpg.server.bench`` runs
+:mod:`snakecpg.server.tools.bench`: users' scripts and the commands in older notes keep working. In a
+source checkout the pre-``snakecpg`` spellings (``python -m server.bench`` run from the checkout's root)
+work too, since the finder serves whichever name the server package was imported under.
+:data:`MOVED` is the whole table; :func:`install` (called by the package's ``__init__``) puts the
+finder on ``sys.meta_path``. New code imports the new paths.
 """
 
 from __future__ import annotations
@@ -15,32 +19,42 @@ import sys
 from types import CodeType, ModuleType
 
 MOVED: dict[str, tuple[str, ...]] = {
-    "server.worker": ("server.live.worker",),
-    "server.commands": ("server.live.commands",),
-    "server.pacing": ("server.live.pacing",),
-    "server.history": ("server.live.history",),
-    "server.status": ("server.live.status",),
-    "server.publisher": ("server.live.publisher",),
-    "server.frames": ("server.live.frames",),
-    "server.scene": ("server.viewer.scene",),
-    "server.panel": ("server.viewer.panel",),
-    "server.meshes": ("server.viewer.meshes",),
-    "server.runs": ("server.store.runs",),
-    "server.experiments": ("server.store.experiments",),
-    "server.timeline": ("server.store.poses", "server.viewer.views"),
-    "server.served": ("server.tools.served",),
-    "server.viewer_probe": ("server.tools.viewer_probe",),
-    "server.bench": ("server.tools.bench",),
-    "server.longrun": ("server.tools.longrun",),
+    "worker": ("live.worker",),
+    "commands": ("live.commands",),
+    "pacing": ("live.pacing",),
+    "history": ("live.history",),
+    "status": ("live.status",),
+    "publisher": ("live.publisher",),
+    "frames": ("live.frames",),
+    "scene": ("viewer.scene",),
+    "panel": ("viewer.panel",),
+    "meshes": ("viewer.meshes",),
+    "runs": ("store.runs",),
+    "experiments": ("store.experiments",),
+    "timeline": ("store.poses", "viewer.views"),
+    "served": ("tools.served",),
+    "viewer_probe": ("tools.viewer_probe",),
+    "bench": ("tools.bench",),
+    "longrun": ("tools.longrun",),
 }
-"""Old module -> the module(s) its public names now live in (``server.timeline`` was split in two)."""
+"""Old module -> the module(s) its public names now live in, both relative to the server package
+(``timeline`` was split in two)."""
+
+
+def moved(package: str = "snakecpg.server") -> dict[str, tuple[str, ...]]:
+    """:data:`MOVED` with full names: old module -> its new homes, under ``package``."""
+    return {f"{package}.{old}": tuple(f"{package}.{home}" for home in homes) for old, homes in MOVED.items()}
 
 
 class _MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds the old names of :data:`MOVED`; the module it makes holds its new homes' public names."""
+    """Finds the old names of :data:`MOVED` under each server package it was installed for; the module
+    it makes holds its new homes' public names."""
+
+    def __init__(self) -> None:
+        self.names: dict[str, tuple[str, ...]] = {}
 
     def find_spec(self, fullname: str, path=None, target=None):  # noqa: ANN001 - importlib's protocol
-        if fullname not in MOVED:
+        if fullname not in self.names:
             return None
         return importlib.util.spec_from_loader(fullname, self)
 
@@ -48,7 +62,7 @@ class _MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return None  # the default module object
 
     def exec_module(self, module: ModuleType) -> None:
-        homes = MOVED[module.__name__]
+        homes = self.names[module.__name__]
         module.__doc__ = f"Moved: {module.__name__} is now {' and '.join(homes)} (this name is kept)."
         for home in homes:
             new = importlib.import_module(home)
@@ -58,11 +72,14 @@ class _MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
     def get_code(self, fullname: str) -> CodeType | None:
         """The code of the new module, so ``python -m <old name>`` runs it as ``__main__``."""
-        spec = importlib.util.find_spec(MOVED[fullname][0])
+        spec = importlib.util.find_spec(self.names[fullname][0])
         return spec.loader.get_code(spec.name) if spec is not None and spec.loader is not None else None
 
 
-def install() -> None:
-    """Put the finder on ``sys.meta_path`` (once)."""
-    if not any(isinstance(f, _MovedFinder) for f in sys.meta_path):
-        sys.meta_path.append(_MovedFinder())
+def install(package: str = "snakecpg.server") -> None:
+    """Put the finder on ``sys.meta_path`` (once) and serve the old names under ``package``."""
+    finder = next((f for f in sys.meta_path if isinstance(f, _MovedFinder)), None)
+    if finder is None:
+        finder = _MovedFinder()
+        sys.meta_path.append(finder)
+    finder.names.update(moved(package))

@@ -33,15 +33,15 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.staticfiles import StaticFiles
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 
-from learning.config import ConfigError, RunConfig, from_dict, merge, to_dict
-from server.api import ROUTERS
-from server.api.deps import ServerState
-from server.api.errors import validation_error
-from server.live.worker import TrainingWorker
-from server.security import GuardMiddleware
-from server.store.experiments import ExperimentProcesses
-from server.store.poses import RunPosesCache
-from server.viewer.views import ViewRegistry
+from snakecpg.learning.config import ConfigError, RunConfig, from_dict, merge, to_dict
+from snakecpg.server.api import ROUTERS
+from snakecpg.server.api.deps import ServerState
+from snakecpg.server.api.errors import validation_error
+from snakecpg.server.live.worker import TrainingWorker
+from snakecpg.server.security import GuardMiddleware
+from snakecpg.server.store.experiments import ExperimentProcesses
+from snakecpg.server.store.poses import RunPosesCache
+from snakecpg.server.viewer.views import ViewRegistry
 
 log = logging.getLogger("snakecpg.server")
 
@@ -76,7 +76,7 @@ import_anyio_now()
 
 def _web_dir() -> Path:
     try:
-        return Path(str(resources.files("web")))
+        return Path(str(resources.files("snakecpg.web")))
     except ModuleNotFoundError:
         # An editable install made before web/ became a package maps only sim, learning and server;
         # its source tree still has the page next to them (reinstall to drop this path).
@@ -169,7 +169,7 @@ def create_app(settings: Settings) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         import viser
 
-        from server.viewer.viewer import ViserViewer
+        from snakecpg.server.viewer.viewer import ViserViewer
 
         runs_dir.mkdir(parents=True, exist_ok=True)
         viser_server = viser.ViserServer(host=settings.host, port=settings.viser_port, verbose=False)

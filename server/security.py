@@ -7,8 +7,8 @@
   Host, or is ``null``) gets 403.
 
 The Host header is checked by Starlette's TrustedHostMiddleware (DNS rebinding: a foreign Host gets
-400) and the bearer token by a router dependency (:func:`server.api.deps.require_token`), both
-wired in :func:`server.app.create_app`.
+400) and the bearer token by a router dependency (:func:`snakecpg.server.api.deps.require_token`), both
+wired in :func:`snakecpg.server.app.create_app`.
 """
 
 from __future__ import annotations

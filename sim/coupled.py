@@ -3,7 +3,7 @@
 The paper (Sec. 3) treats robot + CPG as one dynamical system that the learner controls through the
 two tonic drives (u_LN, u_RN). :class:`CoupledSystem` is that system: ``advance(u_ln, u_rn)`` holds the
 drives for one control interval, stepping the CPG and the physics together, and returns what happened
-over the interval. The compiled loop it runs per physics step is :mod:`sim.coupled_kernel`'s.
+over the interval. The compiled loop it runs per physics step is :mod:`snakecpg.sim.coupled_kernel`'s.
 
 Sign conventions (docs/design-choices.md#sign-conventions):
 
@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from sim import cpg as cpg_mod
-from sim.coupled_kernel import (
+from snakecpg.sim import cpg as cpg_mod
+from snakecpg.sim.coupled_kernel import (
     ACC_HEAD_ABS_VY,
     ACC_HEAD_OFF,
     ACC_HEAD_VX,
@@ -39,12 +39,12 @@ from sim.coupled_kernel import (
     interval_native,
     interval_native_floor,
 )
-from sim.coupled_kernel import (
+from snakecpg.sim.coupled_kernel import (
     head_centre_velocity as head_centre_velocity,  # re-exported: users import it from here
 )
-from sim.floor import wheel_frictions
-from sim.ground import Ground
-from sim.model import SnakeModelConfig, build_mjcf
+from snakecpg.sim.floor import wheel_frictions
+from snakecpg.sim.ground import Ground
+from snakecpg.sim.model import SnakeModelConfig, build_mjcf
 
 
 @dataclass(frozen=True)
@@ -183,7 +183,7 @@ class CoupledSystem:
             dtype=np.int64,
         )
         self.ground = Ground(m, self.data, self.wheel_geoms, self.floor_geom)
-        """The floor under the wheels: its patches, each wheel's friction (:mod:`sim.ground`)."""
+        """The floor under the wheels: its patches, each wheel's friction (:mod:`snakecpg.sim.ground`)."""
         root_yaw = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_yaw")
         self.root_yaw_qadr = int(m.jnt_qposadr[root_yaw])
         self.root_yaw_dadr = int(m.jnt_dofadr[root_yaw])

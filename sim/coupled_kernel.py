@@ -4,7 +4,7 @@
 motors and adds the interval's terms of reward eq. (9) to an accumulator (indices ``ACC_*``).
 :func:`interval_native` runs a whole control interval, :func:`coupled_step` then MuJoCo's C
 ``mj_step`` per physics step, in one compiled call where MuJoCo's library can be linked
-(:data:`NATIVE_MJ_STEP`). :class:`sim.coupled.CoupledSystem` owns the state these work on.
+(:data:`NATIVE_MJ_STEP`). :class:`snakecpg.sim.coupled.CoupledSystem` owns the state these work on.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import numpy as np
 from llvmlite import binding as llvm_binding
 from numba import types as nb_types
 
-from sim import cpg as cpg_mod
-from sim.floor import wheel_frictions
+from snakecpg.sim import cpg as cpg_mod
+from snakecpg.sim.floor import wheel_frictions
 
 # Indices into the per-interval accumulator filled by the compiled step.
 ACC_HEAD_VX, ACC_HEAD_ABS_VY, ACC_TAU_SQ, ACC_HEAD_OFF, ACC_STEPS = range(5)
@@ -134,7 +134,7 @@ def _register_native_mj_step() -> bool:
 
 
 NATIVE_MJ_STEP = _register_native_mj_step()
-"""Whether :class:`sim.coupled.CoupledSystem` steps a whole control interval in one numba call (see
+"""Whether :class:`snakecpg.sim.coupled.CoupledSystem` steps a whole control interval in one numba call (see
 :func:`_register_native_mj_step`)."""
 _MJ_STEP = nb_types.ExternalFunction("mj_step", nb_types.void(nb_types.uintp, nb_types.uintp))
 
@@ -142,7 +142,7 @@ _MJ_STEP = nb_types.ExternalFunction("mj_step", nb_types.void(nb_types.uintp, nb
 @numba.njit(cache=True, nogil=True)
 def interval_native(n_steps: int, model_address: int, data_address: int, *step_args) -> None:
     """A whole control interval: ``n_steps`` times :func:`coupled_step` (on ``step_args``, its
-    arguments) then MuJoCo's ``mj_step``, the very loop :meth:`sim.coupled.CoupledSystem.advance`
+    arguments) then MuJoCo's ``mj_step``, the very loop :meth:`snakecpg.sim.coupled.CoupledSystem.advance`
     runs from Python otherwise, without two Python calls per physics step (5-7 % of the training
     loop's time).
     The ``qpos``, ``qvel`` and ``ctrl`` among ``step_args`` are views into the ``mjData`` at
@@ -166,9 +166,9 @@ def interval_native_floor(
     *step_args,
 ) -> None:
     """:func:`interval_native` on a floor with patches: before each ``mj_step``, every wheel's
-    friction is written from the floor under it (:func:`sim.floor.wheel_frictions`; ``table`` is
-    :func:`sim.floor.patch_table`'s, ``geom_xpos`` and ``geom_friction`` views into the same mjData
-    and mjModel; ``wheel_cache`` :func:`sim.floor.new_wheel_cache`'s)."""
+    friction is written from the floor under it (:func:`snakecpg.sim.floor.wheel_frictions`; ``table`` is
+    :func:`snakecpg.sim.floor.patch_table`'s, ``geom_xpos`` and ``geom_friction`` views into the same mjData
+    and mjModel; ``wheel_cache`` :func:`snakecpg.sim.floor.new_wheel_cache`'s)."""
     for _ in range(n_steps):
         coupled_step(*step_args)
         wheel_frictions(table, wheel_geoms, geom_xpos, geom_friction, base_friction, wheel_cache)

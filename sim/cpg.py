@@ -22,6 +22,9 @@ Integration is exponential Euler (x <- x_inf + (x - x_inf) exp(-dt / tau)), exac
 input dynamics with the inputs held over one step and stable for any dt.
 
 State layout: an array of shape ``(3, n_segments, 2, 4)`` holding xi+, xi-, theta.
+
+The compiled functions are cached on disk (numba ``cache=True``, in ``__pycache__``); numba keys a
+cache on this file's size and time, not on the module's import name (docs/performance.md#the-numba-cache).
 """
 
 from __future__ import annotations

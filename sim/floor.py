@@ -6,7 +6,7 @@ last patch containing it (the one added last wins where they overlap), else the 
 :func:`patch_table` packs the patches into the array the compiled kernels read; :func:`friction_at`
 (numba) and :func:`frictions_at` (numpy, many points) look a point up in it.
 
-How the physics uses it (:class:`sim.ground.Ground`, a CoupledSystem's ``ground``; docs/floor.md):
+How the physics uses it (:class:`snakecpg.sim.ground.Ground`, a CoupledSystem's ``ground``; docs/floor.md):
 while the floor has patches, every wheel geom outranks the floor in contact ``priority`` and carries
 its own friction coefficient, written before every physics step from the floor under the wheel's
 centre (where its contact is: one contact per cambered wheel, two 3 mm either side of it for capsule

@@ -1,11 +1,11 @@
-"""The floor under a snake's wheels: its friction, and its patches wheel by wheel (:mod:`sim.floor`).
+"""The floor under a snake's wheels: its friction, and its patches wheel by wheel (:mod:`snakecpg.sim.floor`).
 
-A :class:`Ground` belongs to one :class:`sim.coupled.CoupledSystem` (its ``ground``). On a uniform
+A :class:`Ground` belongs to one :class:`snakecpg.sim.coupled.CoupledSystem` (its ``ground``). On a uniform
 floor the floor geom outranks the wheels in contact ``priority``, so ``geom_friction[floor]`` alone
 sets every contact (the base friction, what ``CoupledSystem.set_friction`` writes). While there are
 patches, every wheel outranks the floor, carries the floor's torsional and rolling coefficients, and
 its sliding one is written before every physics step from the floor under it
-(:func:`sim.floor.wheel_frictions`, inside the compiled control interval). docs/floor.md has why.
+(:func:`snakecpg.sim.floor.wheel_frictions`, inside the compiled control interval). docs/floor.md has why.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import math
 import mujoco
 import numpy as np
 
-from sim.floor import (
+from snakecpg.sim.floor import (
     Patch,
     floor_under,
     friction_at,
@@ -41,7 +41,7 @@ class Ground:
         self.patches: tuple[Patch, ...] = ()
         """The floor's patches, in the order added; () is a uniform floor."""
         self.table = patch_table(())
-        """:func:`sim.floor.patch_table` of the patches (what the compiled step reads)."""
+        """:func:`snakecpg.sim.floor.patch_table` of the patches (what the compiled step reads)."""
         self.cache = new_wheel_cache(len(wheel_geoms))
         """Each wheel's last look-up and how far it may move before the next (:func:`wheel_frictions`)."""
         # Views into mjData and mjModel: their memory is fixed for their life (as CoupledSystem's).
@@ -74,7 +74,8 @@ class Ground:
             m.geom_priority[self.floor_geom] = self._floor_priority
 
     def step_args(self) -> tuple:
-        """The arguments of :func:`sim.floor.wheel_frictions` (and of the compiled interval's floor)."""
+        """The arguments of :func:`snakecpg.sim.floor.wheel_frictions` (and of the compiled interval's
+        floor)."""
         return (
             self.table,
             self.wheel_geoms,
@@ -99,7 +100,7 @@ class Ground:
     def under(self, x_m: float, y_m: float) -> tuple[float, int, float, float, float, float]:
         """What the floor is under the snake: the friction at (x, y) (m) and the index of the patch
         there (-1: the base), the share of the wheels on patches, and the least, mean and largest
-        friction under the wheels in the last step (:func:`sim.floor.floor_under`)."""
+        friction under the wheels in the last step (:func:`snakecpg.sim.floor.floor_under`)."""
         table, wheels, xpos, friction, base, _ = self.step_args()
         return floor_under(table, wheels, xpos, friction, base, float(x_m), float(y_m))
 

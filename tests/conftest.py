@@ -4,7 +4,7 @@ a TestClient, a browser.
 * ``finished_run``: one short real training run, finished (session scope): read it, or copy it
   (:func:`copy_run`) to change it or to serve it.
 * ``snakecpg``: ``snakecpg(*args)`` runs the command line in this process (``server.cli.main``).
-* ``serve``: starts ``snakecpg serve`` (a real uvicorn + viser process, :mod:`server.served`) on free
+* ``serve``: starts ``snakecpg serve`` (a real uvicorn + viser process, :mod:`snakecpg.server.served`) on free
   ports; stopped at the end of the test if the test did not stop it.
 * ``app_client``: builds the FastAPI app with its real lifespan (viser server + training worker) in
   a TestClient, training at x1 unless told otherwise; closed at the end of the module.
@@ -29,9 +29,9 @@ import pytest
 from fastapi.testclient import TestClient
 from hypothesis import settings
 
-from server.app import Settings, create_app
-from server.tools.browser import CHROMIUM, CHROMIUM_ARGS
-from server.tools.served import start_server, stop_server, wait_until
+from snakecpg.server.app import Settings, create_app
+from snakecpg.server.tools.browser import CHROMIUM, CHROMIUM_ARGS
+from snakecpg.server.tools.served import start_server, stop_server, wait_until
 
 BASE = "http://127.0.0.1"
 
@@ -63,8 +63,8 @@ class FinishedRun:
 def finished_run(tmp_path_factory) -> FinishedRun:
     """One real training run of :data:`FINISHED_RUN`, finished, its plots drawn (about a second of
     training, once per session). Read it; never change it: :func:`copy_run` it first."""
-    from learning.config import RunConfig, from_dict
-    from learning.training import train
+    from snakecpg.learning.config import RunConfig, from_dict
+    from snakecpg.learning.training import train
 
     cfg = from_dict(RunConfig, FINISHED_RUN)
     trainer, summary = train(cfg, runs_dir=tmp_path_factory.mktemp("finished"), plots=True)
@@ -84,10 +84,10 @@ def no_run_plots() -> Iterator[None]:
     second of matplotlib each, most of a short run's time), for tests that never look at them.
     The plots are checked where they are the point: the shared finished run (test_experiment),
     ``snakecpg train`` (test_cli), an experiment's run folders (test_experiments: local_run, resuming)."""
-    import learning.plots
+    import snakecpg.learning.plots
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(learning.plots, "write_plots", lambda run_dir: [])
+        mp.setattr(snakecpg.learning.plots, "write_plots", lambda run_dir: [])
         yield
 
 
@@ -113,7 +113,7 @@ def snakecpg(capsys) -> Callable[..., Command]:
     (``server.cli.main``; argparse's exits become the status), its output captured. A separate
     process is for what needs one (a kill, a signal); ``test_cli`` runs the installed entry point
     once."""
-    from server.cli import main
+    from snakecpg.server.cli import main
 
     def run(*args: Any) -> Command:
         capsys.readouterr()  # only this command's output

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from learning.landscape import best_w3_at
-from server.tools.served import post, start_server, status, stop_server, wait_status
+from snakecpg.learning.landscape import best_w3_at
+from snakecpg.server.tools.served import post, start_server, status, stop_server, wait_status
 
 pytestmark = pytest.mark.browser  # make test-slow (CI's second step)
 
@@ -209,7 +209,7 @@ def test_a_finished_run_opens_in_the_timeline_and_scrubs_in_this_browser_only(br
     that run with a cursor at that time; a second browser stays on the live run."""
     import csv
 
-    from server.tools.served import get_json, wait_until
+    from snakecpg.server.tools.served import get_json, wait_until
 
     runs_dir = tmp_path / "timeline-runs"
     proc, base = serve(runs_dir, "--duration-s", "30", "--friction-schedule", "0:1.0,15:0.1")
@@ -279,7 +279,7 @@ def test_the_compare_view_shows_two_finished_runs_and_their_mean(browser, serve,
     """An experiment of two seeds (one grid cell) run into the runs folder: the Experiments view lists
     it finished, its report shows 2/2 done, and Compare draws both runs and their mean, which is the
     mean of the two curves the page drew."""
-    from learning.study import parse_study, run_study
+    from snakecpg.learning.study import parse_study, run_study
 
     runs_dir = tmp_path / "compare-runs"
     study = parse_study({"name": "two-seeds", "base": {"duration_s": 6}, "grid": {"seed": [0, 1]}})

@@ -14,8 +14,16 @@ import time
 
 import pytest
 
-from server.tools.served import get_json, post, start_server, status, stop_server, wait_status, wait_until
-from server.viewer.meshes import friction_rgb
+from snakecpg.server.tools.served import (
+    get_json,
+    post,
+    start_server,
+    status,
+    stop_server,
+    wait_status,
+    wait_until,
+)
+from snakecpg.server.viewer.meshes import friction_rgb
 
 pytestmark = pytest.mark.browser  # make test-slow (CI's second step)
 

@@ -1,4 +1,4 @@
-"""The real `snakecpg` command with tiny budgets: run in this process (``server.cli.main``, the
+"""The real `snakecpg` command with tiny budgets: run in this process (``snakecpg.server.cli.main``, the
 ``snakecpg`` fixture), and once as the installed entry point in a process of its own."""
 
 import json
@@ -111,9 +111,9 @@ def test_reproduce_prints_the_check_and_one_control_per_w3_on_the_runs_alone(mon
     # A unit test of cmd_reproduce's bookkeeping: the runs and the frozen-policy evaluation are faked
     # (each is tested for real in tests/test_experiment_commands.py); each table must see the runs,
     # not the tables appended before it.
-    import learning.experiments.reproduction as reproduction
-    import server.cli
-    import server.cli.commands
+    import snakecpg.learning.experiments.reproduction as reproduction
+    import snakecpg.server.cli
+    import snakecpg.server.cli.commands
 
     phases = [
         {"friction": 1.0, "final_weights": [0.0, 0.001, -0.02]},
@@ -127,12 +127,12 @@ def test_reproduce_prints_the_check_and_one_control_per_w3_on_the_runs_alone(mon
         seen.append((list(weights), friction, seed))
         return {"mean_reward": weights[2] + weights[1], "heading_error_deg": 1.0}
 
-    monkeypatch.setattr(server.cli.commands, "_alias_run", lambda *a: [dict(r) for r in runs])
+    monkeypatch.setattr(snakecpg.server.cli.commands, "_alias_run", lambda *a: [dict(r) for r in runs])
     monkeypatch.setattr(reproduction, "evaluate_policy", fake_evaluate)
     monkeypatch.setattr(reproduction, "format_reproduction", lambda results: f"{len(results)} runs")
     out = tmp_path / "r.json"
     argv = ["reproduce", "--seeds", "2", "--jobs", "1", "--adaptation", "--adaptation-w3", "0,0.15"]
-    assert server.cli.main([*argv, "--out", str(out), "--runs-dir", str(tmp_path)]) == 0
+    assert snakecpg.server.cli.main([*argv, "--out", str(out), "--runs-dir", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     assert printed.count("adapted policy earns more: ") == 3 and "3 runs" in printed
     assert "w3 set to +0," in printed and "w3 set to +0.15," in printed

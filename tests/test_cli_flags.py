@@ -1,7 +1,7 @@
 """Every generated config flag takes what its help says, and the config that results has the value.
 
 The flags are parsed by the real parser (``snakecpg train ...``) and checked by the real validator
-(:func:`server.cli.build_config`); nothing runs.
+(:func:`snakecpg.server.cli.build_config`); nothing runs.
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import typing
 
 import pytest
 
-from learning.config import ConfigError
-from learning.config_schema import config_fields
-from server.cli import build_config, join_negative_values, make_parser
-from sim.floor import Patch
+from snakecpg.learning.config import ConfigError
+from snakecpg.learning.config_schema import config_fields
+from snakecpg.server.cli import build_config, join_negative_values, make_parser
+from snakecpg.sim.floor import Patch
 
 
 @functools.cache

@@ -4,9 +4,9 @@ from pathlib import Path
 
 import pytest
 
-from learning.agent import LearnerConfig
-from learning.config import ConfigError, RunConfig, from_dict, load_toml, parse_schedule
-from sim.coupled import MuscleConfig
+from snakecpg.learning.agent import LearnerConfig
+from snakecpg.learning.config import ConfigError, RunConfig, from_dict, load_toml, parse_schedule
+from snakecpg.sim.coupled import MuscleConfig
 
 
 def test_defaults_are_the_papers_experiment():

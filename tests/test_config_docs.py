@@ -5,13 +5,13 @@ import json
 import re
 from pathlib import Path
 
-import learning.agent
-import learning.config
-import learning.config_schema
-import learning.critic
-import sim.coupled
-import sim.coupled_kernel
-from learning.config import ExperimentConfig, RunConfig, config_fields, identity_dict, to_dict
+import snakecpg.learning.agent
+import snakecpg.learning.config
+import snakecpg.learning.config_schema
+import snakecpg.learning.critic
+import snakecpg.sim.coupled
+import snakecpg.sim.coupled_kernel
+from snakecpg.learning.config import ExperimentConfig, RunConfig, config_fields, identity_dict, to_dict
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 POINTER = re.compile(r"docs/design-choices\.md#([\w-]+)")
@@ -25,12 +25,12 @@ def github_slug(heading: str) -> str:
 
 def test_old_names_still_import():
     assert ExperimentConfig is RunConfig
-    assert learning.agent.CriticConfig is learning.critic.CriticConfig
-    assert learning.agent.GaussianGridBasis is learning.critic.GaussianGridBasis
-    assert sim.coupled.head_centre_velocity is sim.coupled_kernel.head_centre_velocity
-    assert sim.coupled.NATIVE_MJ_STEP is sim.coupled_kernel.NATIVE_MJ_STEP
+    assert snakecpg.learning.agent.CriticConfig is snakecpg.learning.critic.CriticConfig
+    assert snakecpg.learning.agent.GaussianGridBasis is snakecpg.learning.critic.GaussianGridBasis
+    assert snakecpg.sim.coupled.head_centre_velocity is snakecpg.sim.coupled_kernel.head_centre_velocity
+    assert snakecpg.sim.coupled.NATIVE_MJ_STEP is snakecpg.sim.coupled_kernel.NATIVE_MJ_STEP
     for name in ("ConfigField", "config_fields", "field_docs", "is_schedule", "patch_model"):
-        assert getattr(learning.config, name) is getattr(learning.config_schema, name)
+        assert getattr(snakecpg.learning.config, name) is getattr(snakecpg.learning.config_schema, name)
 
 
 def test_serialised_config_does_not_name_its_class():

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from learning.features import body_heading
-from sim.coupled import CoupledConfig, CoupledSystem, head_centre_velocity
-from sim.model import SnakeModelConfig
+from snakecpg.learning.features import body_heading
+from snakecpg.sim.coupled import CoupledConfig, CoupledSystem, head_centre_velocity
+from snakecpg.sim.model import SnakeModelConfig
 
 
 def crawl(system: CoupledSystem, u_ln: float, u_rn: float, seconds: float):
@@ -155,7 +155,7 @@ def test_numerical_faults_are_detected_within_one_control_step(bad_gain, native)
     """A NaN torque, a diverging state (MuJoCo would reset it) or an absurd torque (MuJoCo would
     zero it) all raise NumericalFault in the control step where they happen, whichever loop steps
     the interval."""
-    from sim.coupled import NumericalFault
+    from snakecpg.sim.coupled import NumericalFault
 
     s = CoupledSystem()
     s.native_loop = native
@@ -214,7 +214,7 @@ def test_the_native_interval_loop_is_the_python_loop_bit_for_bit():
     """advance() steps a control interval in one numba call that calls MuJoCo's C mj_step; stepped
     from Python instead (one kernel and one mj_step call per physics step), every state variable and
     every interval result is the same to the last bit: drives that vary, a turn, a friction change."""
-    from sim.coupled import NATIVE_MJ_STEP
+    from snakecpg.sim.coupled import NATIVE_MJ_STEP
 
     assert NATIVE_MJ_STEP, "MuJoCo's C library could not be linked: the fast loop is not in use"
     traces = []

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.cpg import ADAPT_MU, CPG, GAIN, THRESHOLD, CPGConfig, outputs, window_counts
+from snakecpg.sim.cpg import ADAPT_MU, CPG, GAIN, THRESHOLD, CPGConfig, outputs, window_counts
 
 DT = 0.0005  # s; the reference table was made with 0.5 ms steps
 

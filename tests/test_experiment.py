@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from conftest import FINISHED_CHANGE_S, FINISHED_RUN_S
 
-from learning.config import RunConfig, from_dict
-from learning.run_folder import METRIC_COLUMNS, read_metrics
-from learning.training import Trainer, train
+from snakecpg.learning.config import RunConfig, from_dict
+from snakecpg.learning.run_folder import METRIC_COLUMNS, read_metrics
+from snakecpg.learning.training import Trainer, train
 
 
 def short(duration_s: float = 12.0, **kw) -> RunConfig:
@@ -172,7 +172,7 @@ def test_memory_stays_flat_once_the_stats_window_is_full(tmp_path, monkeypatch):
     worth, over 100 on a slow or busy machine) are not what is measured."""
     import tracemalloc
 
-    import learning.phases as phases
+    import snakecpg.learning.phases as phases
 
     monkeypatch.setattr(phases, "STATS_WINDOW_S", 5.0)
     trainer = Trainer(short(100.0, friction_schedule=[[0, 1.0]]), runs_dir=tmp_path, plots=False)
@@ -255,7 +255,7 @@ def test_metrics_file_ends_on_a_line_boundary_when_killed(tmp_path):
 
 
 def test_a_numerical_fault_fails_the_run_and_writes_no_bad_row(tmp_path):
-    from sim.coupled import NumericalFault
+    from snakecpg.sim.coupled import NumericalFault
 
     trainer = Trainer(short(5.0), runs_dir=tmp_path, plots=False)
     for _ in range(10):

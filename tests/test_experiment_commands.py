@@ -6,10 +6,10 @@ import json
 
 import pytest
 
-from learning.config import RunConfig, from_dict
-from learning.experiments import rate_text, wilson_interval
-from learning.experiments.reproduction import adaptation, evaluate_policy, format_adaptation
-from learning.experiments.steering import parse_condition
+from snakecpg.learning.config import RunConfig, from_dict
+from snakecpg.learning.experiments import rate_text, wilson_interval
+from snakecpg.learning.experiments.reproduction import adaptation, evaluate_policy, format_adaptation
+from snakecpg.learning.experiments.steering import parse_condition
 
 
 def test_wilson_interval():

@@ -18,13 +18,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-import learning.experiment
-import learning.study
-import learning.sweep
-from learning import pool, run_folder, training
-from learning.config import ConfigError, merge
-from learning.experiments import catalog, reproduction, running, spec, stats, steering
-from learning.experiments.spec import parse_experiment, to_toml
+import snakecpg.learning.experiment
+import snakecpg.learning.study
+import snakecpg.learning.sweep
+from snakecpg.learning import pool, run_folder, training
+from snakecpg.learning.config import ConfigError, merge
+from snakecpg.learning.experiments import catalog, reproduction, running, spec, stats, steering
+from snakecpg.learning.experiments.spec import parse_experiment, to_toml
 
 ROOT = Path(__file__).resolve().parent.parent
 NAN = float("nan")
@@ -528,7 +528,7 @@ def test_each_folder_name_is_written_by_its_owner_only():
 
 # ---------------------------------------------------------------------- the old names
 OLD_NAMES = {
-    learning.study: {
+    snakecpg.learning.study: {
         "Study": spec.Experiment,
         "StudyRun": spec.ExperimentRun,
         "StudyFolder": running.ExperimentFolder,
@@ -559,9 +559,9 @@ OLD_NAMES = {
         "wilson_interval": stats.wilson_interval,
         "rate_text": stats.rate_text,
         "bootstrap_interval": stats.bootstrap_interval,
-        "write_figures": learning.experiments.figures.write_figures,
+        "write_figures": snakecpg.learning.experiments.figures.write_figures,
     },
-    learning.sweep: {
+    snakecpg.learning.sweep: {
         "steering_study": steering.steering_experiment,
         "reproduction_study": reproduction.reproduction_experiment,
         "SteeringCondition": steering.SteeringCondition,
@@ -589,7 +589,7 @@ OLD_NAMES = {
         "wilson_interval": stats.wilson_interval,
         "map_jobs": pool.map_jobs,
     },
-    learning.experiment: {
+    snakecpg.learning.experiment: {
         "Trainer": training.Trainer,
         "StepRecord": training.StepRecord,
         "BodyPose": training.BodyPose,
@@ -607,6 +607,6 @@ def test_the_old_import_paths_give_the_new_objects(module):
 
 
 def test_the_local_engine_name_runs_on_the_package_pool():
-    run = learning.study.local_engine(1)
+    run = snakecpg.learning.study.local_engine(1)
     assert list(run(_square, [2, 3])) == [4, 9]
     assert math.isclose(stats.wilson_interval(11, 12)[0], 0.6461, abs_tol=1e-3)

@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learning.agent import LearnerConfig
-from learning.config import ConfigError, RunConfig, from_dict, to_dict
-from learning.experiments import (
+from snakecpg.learning.agent import LearnerConfig
+from snakecpg.learning.config import ConfigError, RunConfig, from_dict, to_dict
+from snakecpg.learning.experiments import (
     EXPERIMENT_FILE,
     RUNS_SUBDIR,
     ExperimentFolder,
@@ -47,11 +47,11 @@ from learning.experiments import (
     wilson_interval,
     write_figures,
 )
-from learning.experiments.reproduction import reproduction_experiment
-from learning.experiments.running import train_one
-from learning.experiments.steering import parse_condition, steering_config, steering_experiment
-from learning.run_folder import read_events, read_metrics, run_state
-from learning.training import train
+from snakecpg.learning.experiments.reproduction import reproduction_experiment
+from snakecpg.learning.experiments.running import train_one
+from snakecpg.learning.experiments.steering import parse_condition, steering_config, steering_experiment
+from snakecpg.learning.run_folder import read_events, read_metrics, run_state
+from snakecpg.learning.training import train
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
@@ -137,7 +137,7 @@ def start_cli_run(experiment_file: Path, out: Path, log: Path) -> subprocess.Pop
     """``snakecpg experiment run FILE --out DIR --jobs 1 --quiet`` in its own session (process group)."""
     with open(log, "wb") as fh:
         return subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "experiment", "run", str(experiment_file)]
+            [sys.executable, "-m", "snakecpg.server.cli", "experiment", "run", str(experiment_file)]
             + ["--out", str(out), "--jobs", "1", "--quiet"],
             cwd=ROOT,
             stdout=fh,
@@ -464,7 +464,7 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     """The critic's speed basis, w3's own trace decay and delta baseline and the steering gain's
     bound came after experiment folders existed: at their inert values they are left out of the
     digest, so a folder made before them still resumes; set, they make another experiment."""
-    from learning.config import identity_dict
+    from snakecpg.learning.config import identity_dict
 
     doc = identity_dict(RunConfig())
     assert (

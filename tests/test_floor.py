@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from learning.config import ConfigError, RunConfig, from_dict, identity_dict
-from learning.crossings import crossings
-from learning.floor import FLOOR_COLUMNS, FloorError, UnknownPatch, floor_at, floor_history
-from learning.replay import replay
-from learning.run_folder import read_events, read_floor, read_metrics, read_summary
-from learning.training import Trainer, train
-from sim.coupled import CoupledSystem
-from sim.floor import MAX_PATCHES, Patch, frictions_at, parse_patches, patch_table
+from snakecpg.learning.config import ConfigError, RunConfig, from_dict, identity_dict
+from snakecpg.learning.crossings import crossings
+from snakecpg.learning.floor import FLOOR_COLUMNS, FloorError, UnknownPatch, floor_at, floor_history
+from snakecpg.learning.replay import replay
+from snakecpg.learning.run_folder import read_events, read_floor, read_metrics, read_summary
+from snakecpg.learning.training import Trainer, train
+from snakecpg.sim.coupled import CoupledSystem
+from snakecpg.sim.floor import MAX_PATCHES, Patch, frictions_at, parse_patches, patch_table
 
 ICE = 0.05
 
@@ -245,7 +245,7 @@ def test_an_ice_strip_across_the_path_slows_the_open_loop_crawl_and_pushes_it_as
     """learning/straddle.py on a short case: a 6 m ice strip 1 m ahead, crossed square on. Measured:
     8.7 s against 6.5 s on the uniform floor, turned -15 deg, shifted -0.6 m; the checks leave room
     for numerics to change."""
-    from learning.straddle import crossing_push
+    from snakecpg.learning.straddle import crossing_push
 
     r = crossing_push(ICE, 0.0, settle_s=3.0, gap_m=1.0, width_m=6.0, beyond_m=1.0, max_s=30.0)
     assert r["seconds"] is not None and r["reference_seconds"] is not None
@@ -257,7 +257,7 @@ def test_a_wheel_that_skips_the_look_up_writes_exactly_what_the_full_look_up_giv
     """sim.floor.wheel_frictions re-tests a wheel only once it may have crossed an edge: on random
     floors (rotated rectangles and discs overlapping) and random walks of 20 wheels in 2 mm steps,
     some crossing edges, every step's frictions equal the full look-up's, and most steps skip it."""
-    from sim.floor import CACHE_SAFE2, friction_at, new_wheel_cache, wheel_frictions
+    from snakecpg.sim.floor import CACHE_SAFE2, friction_at, new_wheel_cache, wheel_frictions
 
     rng = np.random.default_rng(7)
     skipped = tested = 0

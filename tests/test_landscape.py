@@ -5,9 +5,9 @@ import json
 
 import pytest
 
-from learning.config import ConfigError, RunConfig
-from learning.landscape import Policy, landscape, policy_from_run, w3_band, w3_grid
-from learning.training import train
+from snakecpg.learning.config import ConfigError, RunConfig
+from snakecpg.learning.landscape import Policy, landscape, policy_from_run, w3_band, w3_grid
+from snakecpg.learning.training import train
 
 SHORT = {"points": 3, "settle_s": 5.0, "seconds": 20.0, "jobs": 1}
 
@@ -71,7 +71,7 @@ def test_the_command_answers_in_json_and_refuses_bad_input_clearly(tmp_path, sna
 
 
 def test_the_pages_best_w3_interpolates_the_shipped_table_in_log_friction():
-    from learning.landscape import TABLE_FRICTIONS, best_w3_at, shipped_table
+    from snakecpg.learning.landscape import TABLE_FRICTIONS, best_w3_at, shipped_table
 
     table = shipped_table()
     assert table["frictions"] == list(TABLE_FRICTIONS) and len(table["best_w3"]) == len(TABLE_FRICTIONS)
@@ -83,7 +83,7 @@ def test_the_pages_best_w3_interpolates_the_shipped_table_in_log_friction():
 
 
 def test_the_drive_rule_enters_digests_only_when_paired_and_old_records_replay_with_the_papers():
-    from learning.config import from_dict, from_record, identity_dict, to_dict
+    from snakecpg.learning.config import from_dict, from_record, identity_dict, to_dict
 
     paper = from_dict(RunConfig, {"learner": {"drive_rule": "paper"}})
     paired = from_dict(RunConfig, {"learner": {"drive_rule": "paired"}})

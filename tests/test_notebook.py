@@ -7,12 +7,12 @@ import sys
 import numpy as np
 import pytest
 
-from learning.config import RunConfig, from_dict
-from learning.experiments.running import run_experiment
-from learning.experiments.spec import parse_experiment
-from learning.notebook import open_experiment, open_run
-from learning.run_folder import METRIC_COLUMNS
-from learning.training import train
+from snakecpg.learning.config import RunConfig, from_dict
+from snakecpg.learning.experiments.running import run_experiment
+from snakecpg.learning.experiments.spec import parse_experiment
+from snakecpg.learning.notebook import open_experiment, open_run
+from snakecpg.learning.run_folder import METRIC_COLUMNS
+from snakecpg.learning.training import train
 
 STRIP = "rect x=12 y=0 w=10 h=200 mu=0.05"
 

@@ -13,8 +13,8 @@ import struct
 import numpy as np
 import pytest
 
-from learning.config import ConfigError, RunConfig, from_dict
-from learning.pose_log import (
+from snakecpg.learning.config import ConfigError, RunConfig, from_dict
+from snakecpg.learning.pose_log import (
     MN_FILE,
     MN_MAGIC,
     POSE_FILE,
@@ -24,9 +24,9 @@ from learning.pose_log import (
     PoseLogWriter,
     whole_records,
 )
-from learning.run_folder import read_metrics
-from learning.training import Trainer, train
-from sim.model import PoseModel
+from snakecpg.learning.run_folder import read_metrics
+from snakecpg.learning.training import Trainer, train
+from snakecpg.sim.model import PoseModel
 
 DURATION_S = 6.0  # 60 steps of 0.1 s; 60 is a multiple of pose_mn_every (2), so the last step logs MN
 DT_S = 0.1

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from learning.config import RunConfig, from_dict
-from learning.replay import load_run, replay
-from learning.training import Trainer
+from snakecpg.learning.config import RunConfig, from_dict
+from snakecpg.learning.replay import load_run, replay
+from snakecpg.learning.training import Trainer
 
 
 def run_with_user_changes(runs_dir: Path) -> Path:

@@ -6,8 +6,8 @@ import json
 import signal
 import time
 
-from learning.run_folder import read_metrics
-from server.tools.served import post, status, wait_status
+from snakecpg.learning.run_folder import read_metrics
+from snakecpg.server.tools.served import post, status, wait_status
 
 
 def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path, serve, app_client):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from conftest import no_run_plots
 
-from learning.experiments import parse_experiment, run_experiment
+from snakecpg.learning.experiments import parse_experiment, run_experiment
 
 STUDY = {
     "name": "api-two-cells",
@@ -65,7 +65,7 @@ def test_compare_puts_runs_on_one_grid_with_the_mean_of_each_cell(client):
         assert np.all(lo <= mean + 1e-9) and np.all(mean <= hi + 1e-9)
     # A single run of the runs folder compares too (no group of its own).
     single = parse_experiment({"name": "x", "base": {"duration_s": 2.0}})
-    from learning.training import train
+    from snakecpg.learning.training import train
 
     trainer, _ = train(single.config(single.runs()[0]), runs_dir=client.runs_dir, plots=False)
     r = client.get("/api/compare", params={"runs": f"{runs[0]},{trainer.run_id}", "columns": "w2"})

@@ -9,8 +9,8 @@ import zipfile
 import pytest
 from conftest import wait_for_status
 
-from learning.run_folder import read_events, read_metrics
-from sim.floor import MAX_PATCHES
+from snakecpg.learning.run_folder import read_events, read_metrics
+from snakecpg.sim.floor import MAX_PATCHES
 
 TOKEN = "floor-token-for-tests"
 ICE = {"shape": "rect", "x_m": 40.0, "y_m": 0.0, "size_x_m": 20.0, "size_y_m": 400.0, "friction": 0.05}

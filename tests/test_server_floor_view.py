@@ -12,17 +12,17 @@ import pytest
 import viser
 from conftest import wait_for_status
 
-from learning.config import RunConfig, from_dict
-from learning.run_folder import read_events
-from learning.training import Trainer
-from server.live.commands import ChangeFloor
-from server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame
-from server.viewer.floor import LIVE_ROOT, PATCH_OPACITY, patch_shapes
-from server.viewer.meshes import friction_rgb, yaw_wxyz
-from server.viewer.placing import CLICK_SOURCE, ClickPlacer, floor_point
-from server.viewer.viewer import SCRUB_FLOOR_ROOT, ViserViewer
-from server.viewer.views import ViewRegistry, ViewState
-from sim.floor import MAX_PATCH_CENTRE_M, MAX_PATCHES, Patch
+from snakecpg.learning.config import RunConfig, from_dict
+from snakecpg.learning.run_folder import read_events
+from snakecpg.learning.training import Trainer
+from snakecpg.server.live.commands import ChangeFloor
+from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame
+from snakecpg.server.viewer.floor import LIVE_ROOT, PATCH_OPACITY, patch_shapes
+from snakecpg.server.viewer.meshes import friction_rgb, yaw_wxyz
+from snakecpg.server.viewer.placing import CLICK_SOURCE, ClickPlacer, floor_point
+from snakecpg.server.viewer.viewer import SCRUB_FLOOR_ROOT, ViserViewer
+from snakecpg.server.viewer.views import ViewRegistry, ViewState
+from snakecpg.sim.floor import MAX_PATCH_CENTRE_M, MAX_PATCHES, Patch
 
 KEY = "00112233445566778899aabbccddeeff"
 TRAIL_Z_M = 0.002  # server/viewer/scene.py draws the trail at this height
@@ -283,7 +283,7 @@ def clicking_browser(port, key, clicks_enabled: list):
 
     from websockets.sync.client import connect
 
-    from server.tools.viewer_probe import VISER_SUBPROTOCOL, camera_message
+    from snakecpg.server.tools.viewer_probe import VISER_SUBPROTOCOL, camera_message
 
     ws = connect(f"ws://127.0.0.1:{port}/view/{key}", subprotocols=[VISER_SUBPROTOCOL], max_size=None)
     ws.send(camera_message())

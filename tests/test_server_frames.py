@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from learning.training import BodyPose
-from server.live.frames import PoseTrack, link_centres, nlerp
-from sim.model import SnakeModelConfig
+from snakecpg.learning.training import BodyPose
+from snakecpg.server.live.frames import PoseTrack, link_centres, nlerp
+from snakecpg.sim.model import SnakeModelConfig
 
 
 def test_link_centres_from_body_poses():

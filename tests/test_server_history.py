@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from server.live.history import DownsampledHistory, TrailBuffer
+from snakecpg.server.live.history import DownsampledHistory, TrailBuffer
 
 
 def test_history_stays_bounded_and_spans_the_whole_run():

@@ -1,12 +1,12 @@
 """Load: ten viewer connections plus twenty REST requests a second for a minute, against a real
 `snakecpg serve` at max speed. No errors, every request answered, every viewer fed throughout,
 bounded memory. (How much training slows under this load is a measurement, not a test:
-`python -m server.bench --load`.)"""
+`python -m snakecpg.server.bench --load`.)"""
 
 import pytest
 
-from server.tools.bench import load
-from server.tools.served import post, wait_status
+from snakecpg.server.tools.bench import load
+from snakecpg.server.tools.served import post, wait_status
 
 LOAD_S = 60.0
 VIEWERS = 10

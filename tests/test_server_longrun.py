@@ -3,7 +3,7 @@ Every metrics row is present and the server's memory stays flat after warm-up.""
 
 import pytest
 
-from server.tools.longrun import run_long
+from snakecpg.server.tools.longrun import run_long
 
 pytestmark = pytest.mark.slow  # about two minutes: make test-slow
 

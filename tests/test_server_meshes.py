@@ -3,8 +3,15 @@
 import numpy as np
 import pytest
 
-from server.viewer.meshes import bar_mesh, capsule_mesh, friction_rgb, mn_bar_layout, mn_bar_state, wheel_mesh
-from sim.model import SnakeModelConfig
+from snakecpg.server.viewer.meshes import (
+    bar_mesh,
+    capsule_mesh,
+    friction_rgb,
+    mn_bar_layout,
+    mn_bar_state,
+    wheel_mesh,
+)
+from snakecpg.sim.model import SnakeModelConfig
 
 
 def test_friction_colours_distinguish_the_paper_phases():
@@ -54,8 +61,8 @@ def test_a_drawn_wheel_lies_along_the_axle_it_spins_about(wheels):
     ``wheel_mesh_tilts``: its axis is the wheel hinge's at every spin angle (no wobble), both sides."""
     import mujoco
 
-    from server.viewer.meshes import quat_mul, wheel_mesh_tilts
-    from sim.model import build_mjcf
+    from snakecpg.server.viewer.meshes import quat_mul, wheel_mesh_tilts
+    from snakecpg.sim.model import build_mjcf
 
     cfg = SnakeModelConfig(wheel_model=wheels)
     model = mujoco.MjModel.from_xml_string(build_mjcf(cfg))

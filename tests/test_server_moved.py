@@ -10,7 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from server._moved import MOVED
+from snakecpg.server._moved import moved
+
+MOVED = moved()
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -18,7 +20,8 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.mark.parametrize("old", sorted(MOVED))
 def test_an_old_module_name_holds_its_new_homes_public_names(old):
     module = importlib.import_module(old)
-    assert not (ROOT / (old.replace(".", "/") + ".py")).exists()  # a name only, no file left behind
+    file = ROOT / (old.removeprefix("snakecpg.").replace(".", "/") + ".py")
+    assert not file.exists()  # a name only, no file left behind
     for home in MOVED[old]:
         new = importlib.import_module(home)
         public = getattr(new, "__all__", None) or [n for n in vars(new) if not n.startswith("_")]
@@ -28,26 +31,26 @@ def test_an_old_module_name_holds_its_new_homes_public_names(old):
 
 
 def test_the_old_names_users_import_resolve_to_the_same_objects():
-    from server.live.worker import TrainingWorker
-    from server.store.poses import RunPoses
-    from server.viewer.views import ViewRegistry
+    from snakecpg.server.live.worker import TrainingWorker
+    from snakecpg.server.store.poses import RunPoses
+    from snakecpg.server.viewer.views import ViewRegistry
 
-    assert importlib.import_module("server.worker").TrainingWorker is TrainingWorker
-    timeline = importlib.import_module("server.timeline")  # split in two: both halves are there
+    assert importlib.import_module("snakecpg.server.worker").TrainingWorker is TrainingWorker
+    timeline = importlib.import_module("snakecpg.server.timeline")  # split in two: both halves are there
     assert timeline.RunPoses is RunPoses and timeline.ViewRegistry is ViewRegistry
-    from server.viewer import ViserViewer
-    from server.viewer.viewer import ViserViewer as new_viewer
+    from snakecpg.server.viewer import ViserViewer
+    from snakecpg.server.viewer.viewer import ViserViewer as new_viewer
 
     assert ViserViewer is new_viewer
 
 
 def test_python_dash_m_an_old_tool_name_runs_the_tool():
     out = subprocess.run(
-        [sys.executable, "-m", "server.bench", "--help"],
+        [sys.executable, "-m", "snakecpg.server.bench", "--help"],
         cwd=ROOT,
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert out.returncode == 0, out.stderr
-    assert "usage: python -m server.tools.bench" in out.stdout and "--scrub" in out.stdout
+    assert "usage: python -m snakecpg.server.tools.bench" in out.stdout and "--scrub" in out.stdout

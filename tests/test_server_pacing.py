@@ -2,7 +2,7 @@
 
 import pytest
 
-from server.live.pacing import MAX_LAG_S, Pacer, RateMeter, speed_label, window_rate
+from snakecpg.server.live.pacing import MAX_LAG_S, Pacer, RateMeter, speed_label, window_rate
 
 
 def testwindow_rate():

@@ -11,8 +11,16 @@ import socket
 import httpx
 import pytest
 
-from learning.run_folder import METRIC_COLUMNS
-from server.tools.served import free_port, get, listening_addresses, post, status, stop_server, wait_status
+from snakecpg.learning.run_folder import METRIC_COLUMNS
+from snakecpg.server.tools.served import (
+    free_port,
+    get,
+    listening_addresses,
+    post,
+    status,
+    stop_server,
+    wait_status,
+)
 
 
 def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path, serve):

@@ -13,7 +13,7 @@ import re
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import Settings, create_app
+from snakecpg.server.app import Settings, create_app
 
 TOKEN = "routes-s3cret"
 SAFE = {"get", "head", "options"}

@@ -7,8 +7,8 @@ import zipfile
 
 import pytest
 
-from server.live.status import Status
-from server.store import runs
+from snakecpg.server.live.status import Status
+from snakecpg.server.store import runs
 
 
 def make_run(

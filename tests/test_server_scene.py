@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 import viser
 
-from learning.config import RunConfig
-from learning.training import Trainer
-from server.live.frames import link_centres, make_frame
-from server.live.history import TrailBuffer
-from server.tools.served import listening_addresses
-from server.tools.viewer_probe import ReceiveOnlyViewer, is_link_pose
-from server.viewer.meshes import quat_mul, wheel_mesh_tilts
-from server.viewer.viewer import ViserViewer
+from snakecpg.learning.config import RunConfig
+from snakecpg.learning.training import Trainer
+from snakecpg.server.live.frames import link_centres, make_frame
+from snakecpg.server.live.history import TrailBuffer
+from snakecpg.server.tools.served import listening_addresses
+from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer, is_link_pose
+from snakecpg.server.viewer.meshes import quat_mul, wheel_mesh_tilts
+from snakecpg.server.viewer.viewer import ViserViewer
 
 
 @pytest.fixture

@@ -24,12 +24,12 @@ import numpy as np
 import pytest
 from conftest import FINISHED_CHANGE_S, FINISHED_RUN_S, copy_run, wait_for_status
 
-from learning.config import RunConfig, from_dict
-from learning.landscape import shipped_table
-from learning.pose_log import POSE_FILE, POSE_MAGIC, PoseLog, read_layout
-from learning.run_folder import read_metrics
-from server.live.frames import link_centres
-from server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
+from snakecpg.learning.config import RunConfig, from_dict
+from snakecpg.learning.landscape import shipped_table
+from snakecpg.learning.pose_log import POSE_FILE, POSE_MAGIC, PoseLog, read_layout
+from snakecpg.learning.run_folder import read_metrics
+from snakecpg.server.live.frames import link_centres
+from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN_S = FINISHED_RUN_S
@@ -436,8 +436,8 @@ def test_concurrent_reads_of_a_growing_log_keep_each_record_once(tmp_path):
     the threadpool, time_range in the event loop). Here one reader is held (by a line trace, not a
     mock) inside the log's refresh, just before it stores the new records, while a second reader
     refreshes; then the first goes on. Each record must still be there once."""
-    from learning.pose_log import PoseLogWriter, _Records
-    from server.store.poses import RunPoses
+    from snakecpg.learning.pose_log import PoseLogWriter, _Records
+    from snakecpg.server.store.poses import RunPoses
 
     cfg = from_dict(RunConfig, {})
     (tmp_path / "config.json").write_text(json.dumps({"config": {}}))
@@ -502,7 +502,16 @@ def test_a_killed_run_keeps_a_readable_pose_log_and_is_served(tmp_path, app_clie
     """SIGKILL a real ``snakecpg train`` mid-run: pose.bin ends on a whole record that agrees with
     metrics.csv, and the app started on the folder lists the run as interrupted and serves its poses."""
     runs = tmp_path / "runs"
-    cmd = [sys.executable, "-m", "server.cli", "train", "--duration-s", "300", "--runs-dir", str(runs)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakecpg.server.cli",
+        "train",
+        "--duration-s",
+        "300",
+        "--runs-dir",
+        str(runs),
+    ]
     proc = subprocess.Popen(
         [*cmd, "--no-plots", "--quiet"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )

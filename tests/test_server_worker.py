@@ -7,10 +7,10 @@ import time
 import numpy as np
 import pytest
 
-from learning.config import RunConfig, from_dict
-from server.live.commands import CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed
-from server.live.status import CURVE_COLUMNS
-from server.live.worker import TrainingWorker
+from snakecpg.learning.config import RunConfig, from_dict
+from snakecpg.server.live.commands import CommandError, NewRun, Pause, Resume, SetFriction, SetSpeed
+from snakecpg.server.live.status import CURVE_COLUMNS
+from snakecpg.server.live.worker import TrainingWorker
 
 
 class RecordingPublisher:
@@ -118,7 +118,7 @@ def test_real_time_pacing_never_runs_ahead_and_frames_move_between_steps(make_wo
 
 
 def test_friction_reaches_the_physics_at_the_next_step_at_every_speed(make_worker):
-    from learning.run_folder import read_metrics
+    from snakecpg.learning.run_folder import read_metrics
 
     w, _ = make_worker(speed=1.0)
     wait_for(lambda: w.status().state == "running")
@@ -191,7 +191,7 @@ def test_no_autostart_is_idle_and_stop_closes_the_run(make_worker):
 
 
 def test_a_failing_run_is_shown_and_closed_and_the_worker_lives_on(make_worker):
-    from sim.coupled import NumericalFault
+    from snakecpg.sim.coupled import NumericalFault
 
     w, _ = make_worker()
     wait_for(lambda: w.status().sim_time_s > 0.2)
@@ -218,7 +218,7 @@ def test_real_faults_injected_into_physics_and_learner_fail_the_run_cleanly(make
     """Not a fake step: a NaN into eq. (1)'s gains, then an exception inside the learner. Each is
     caught in its control step; the reason reaches the status and events.jsonl; no bad row is
     written; the worker lives on and a new run starts."""
-    from learning.run_folder import read_metrics
+    from snakecpg.learning.run_folder import read_metrics
 
     w, pub = make_worker()
     wait_for(lambda: w.status().sim_time_s > 0.5)

@@ -14,9 +14,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from learning.config import RunConfig, from_dict, from_record, identity_dict, to_dict
-from sim.coupled import CoupledConfig, CoupledSystem
-from sim.model import SnakeModelConfig, build_mjcf
+from snakecpg.learning.config import RunConfig, from_dict, from_record, identity_dict, to_dict
+from snakecpg.sim.coupled import CoupledConfig, CoupledSystem
+from snakecpg.sim.model import SnakeModelConfig, build_mjcf
 
 WHEELS = ("cambered", "capsule")
 

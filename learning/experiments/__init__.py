@@ -1,20 +1,20 @@
 """Experiments: an experiment is a grid of training runs described by a TOML file (``snakecpg
 experiment``); the shipped experiment files are package data in this folder.
 
-* :mod:`~learning.experiments.spec`: the file format (:class:`Experiment`, :class:`Success`),
+* :mod:`~snakecpg.learning.experiments.spec`: the file format (:class:`Experiment`, :class:`Success`),
   reading and writing files;
-* :mod:`~learning.experiments.catalog`: the shipped experiments, finding one by name or file;
-* :mod:`~learning.experiments.running`: the experiment folder and :func:`run_experiment` (a local
+* :mod:`~snakecpg.learning.experiments.catalog`: the shipped experiments, finding one by name or file;
+* :mod:`~snakecpg.learning.experiments.running`: the experiment folder and :func:`run_experiment` (a local
   process pool or Ray, resumable);
-* :mod:`~learning.experiments.stats`: success rates and intervals, :func:`experiment_report`;
-* :mod:`~learning.experiments.figures`: :func:`write_figures`;
-* :mod:`~learning.experiments.steering` and :mod:`~learning.experiments.reproduction`: the
+* :mod:`~snakecpg.learning.experiments.stats`: success rates and intervals, :func:`experiment_report`;
+* :mod:`~snakecpg.learning.experiments.figures`: :func:`write_figures`;
+* :mod:`~snakecpg.learning.experiments.steering` and :mod:`~snakecpg.learning.experiments.reproduction`: the
   experiments of ``snakecpg sweep`` and ``snakecpg reproduce`` and their tables.
 """
 
-from learning.experiments.catalog import find_experiment, shipped, shipped_twin
-from learning.experiments.figures import write_figures
-from learning.experiments.running import (
+from snakecpg.learning.experiments.catalog import find_experiment, shipped, shipped_twin
+from snakecpg.learning.experiments.figures import write_figures
+from snakecpg.learning.experiments.running import (
     EXPERIMENT_FILE,
     FIGURES_SUBDIR,
     RUNS_SUBDIR,
@@ -25,7 +25,7 @@ from learning.experiments.running import (
     run_experiment,
     run_summary,
 )
-from learning.experiments.spec import (
+from snakecpg.learning.experiments.spec import (
     Experiment,
     ExperimentRun,
     Success,
@@ -33,7 +33,7 @@ from learning.experiments.spec import (
     parse_experiment,
     to_toml,
 )
-from learning.experiments.stats import (
+from snakecpg.learning.experiments.stats import (
     bootstrap_interval,
     experiment_report,
     format_report,

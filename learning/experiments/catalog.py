@@ -8,13 +8,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from learning.config import ConfigError
-from learning.experiments.spec import Experiment, load_experiment, parse_experiment, to_toml
+from snakecpg.learning.config import ConfigError
+from snakecpg.learning.experiments.spec import Experiment, load_experiment, parse_experiment, to_toml
 
 
 def shipped_dir() -> Path:
     """The folder of the shipped experiment files (package data beside this module)."""
-    return Path(str(resources.files("learning.experiments")))
+    return Path(str(resources.files("snakecpg.learning.experiments")))
 
 
 def shipped() -> dict[str, Path]:

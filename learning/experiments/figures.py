@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from learning.experiments.running import FIGURES_SUBDIR, RUNS_SUBDIR, read_experiment
-from learning.experiments.spec import ExperimentRun
-from learning.run_folder import even_indices, read_metrics, run_state
+from snakecpg.learning.experiments.running import FIGURES_SUBDIR, RUNS_SUBDIR, read_experiment
+from snakecpg.learning.experiments.spec import ExperimentRun
+from snakecpg.learning.run_folder import even_indices, read_metrics, run_state
 
 
 def _band(curves: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

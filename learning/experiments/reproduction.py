@@ -2,7 +2,7 @@
 (friction 1.0, then 0.1) over seeds.
 
 :func:`reproduction_experiment` builds the experiment the command's flags describe (every seed, and
-one run with learning disabled); the command runs it (:func:`learning.experiments.running.run_alias`)
+one run with learning disabled); the command runs it (:func:`snakecpg.learning.experiments.running.run_alias`)
 and prints :func:`format_reproduction`'s per-phase table. :func:`adaptation` then evaluates, for each
 learning run, the policy before the friction change and the final one, frozen, at the final
 friction (:func:`evaluate_policy`), so the table of :func:`format_adaptation` shows whether adapting
@@ -15,17 +15,17 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from learning.config import RunConfig
-from learning.experiments.catalog import named_experiment
-from learning.experiments.running import Tags
-from learning.experiments.spec import (
+from snakecpg.learning.config import RunConfig
+from snakecpg.learning.experiments.catalog import named_experiment
+from snakecpg.learning.experiments.running import Tags
+from snakecpg.learning.experiments.spec import (
     HEADING_TOLERANCE_DEG,
     Experiment,
     Success,
     check_distinct,
 )
-from learning.experiments.stats import rate_text
-from learning.pool import map_jobs
+from snakecpg.learning.experiments.stats import rate_text
+from snakecpg.learning.pool import map_jobs
 
 PAPER_SUCCESS = Success(metric="heading_error_deg_last200", max=HEADING_TOLERANCE_DEG, phases="all")
 """The reproduction's criterion: in every phase, mean |heading error| over the last 200 s within
@@ -74,7 +74,7 @@ def evaluate_policy(
 ) -> dict[str, float]:
     """Run the actor ``weights`` frozen (learning off, exploration noise on) at ``friction`` from an
     aligned start; mean reward eq. (9) and mean |heading error| after ``settle_s``, over ``seconds``."""
-    from learning.training import Trainer
+    from snakecpg.learning.training import Trainer
 
     trainer = Trainer(
         base.frozen_policy(weights, friction, seed, settle_s + seconds), runs_dir=None, plots=False

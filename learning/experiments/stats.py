@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from learning.experiments.running import read_experiment, run_summary, state_counts
-from learning.experiments.spec import ExperimentRun
+from snakecpg.learning.experiments.running import read_experiment, run_summary, state_counts
+from snakecpg.learning.experiments.spec import ExperimentRun
 
 BOOTSTRAP_SAMPLES = 2000
 

@@ -2,7 +2,7 @@
 
 :func:`steering_experiment` builds the experiment the command's flags describe (one run per
 condition, seed and offset, :func:`steering_config`); the command runs it
-(:func:`learning.experiments.running.run_alias`: local pool or Ray, resumable, into an experiment
+(:func:`snakecpg.learning.experiments.running.run_alias`: local pool or Ray, resumable, into an experiment
 folder) and prints :func:`format_steering`'s table from the runs' summaries. With the default flags
 the experiment is a shipped file's exactly (``sweep --seeds 5`` is ``sweep-45``, ``sweep
 --frictions 0.05,0.2,0.5,1.0,2.0 --offsets 45,-45,90,-90 --seeds 3`` is ``steering-grid``), so it
@@ -17,16 +17,16 @@ import re
 from dataclasses import dataclass, replace
 from typing import Any
 
-from learning.config import RunConfig, check_friction, merge
-from learning.experiments.catalog import named_experiment
-from learning.experiments.running import Tags
-from learning.experiments.spec import (
+from snakecpg.learning.config import RunConfig, check_friction, merge
+from snakecpg.learning.experiments.catalog import named_experiment
+from snakecpg.learning.experiments.running import Tags
+from snakecpg.learning.experiments.spec import (
     HEADING_TOLERANCE_DEG,
     Experiment,
     Success,
     check_distinct,
 )
-from learning.experiments.stats import rate_text
+from snakecpg.learning.experiments.stats import rate_text
 
 MAX_ERROR_DEG = 30.0
 """Strict success also needs the largest |heading error| of the last 200 s at most this (no late loss

@@ -1,18 +1,18 @@
 """The REST API: control of the live run, its status and curves, the runs table and log downloads,
 time travel, experiments (OpenAPI at /docs; every answer has a declared model).
 
-One router and its models per module: :mod:`~server.api.status`, :mod:`~server.api.control`,
-:mod:`~server.api.floor`, :mod:`~server.api.runs`, :mod:`~server.api.timeline`,
-:mod:`~server.api.placing`, :mod:`~server.api.experiments`; what they
-share comes by FastAPI dependencies (:mod:`~server.api.deps`, the token check among them), the 422
-shapes from :mod:`~server.api.errors`. :data:`ROUTERS` is the order :func:`server.app.create_app`
-includes them in.
+One router and its models per module: :mod:`~snakecpg.server.api.status`, :mod:`~snakecpg.server.api.control`,
+:mod:`~snakecpg.server.api.floor`, :mod:`~snakecpg.server.api.runs`, :mod:`~snakecpg.server.api.timeline`,
+:mod:`~snakecpg.server.api.placing`, :mod:`~snakecpg.server.api.experiments`; what they
+share comes by FastAPI dependencies (:mod:`~snakecpg.server.api.deps`, the token check among them), the 422
+shapes from :mod:`~snakecpg.server.api.errors`. :data:`ROUTERS` is the order
+:func:`snakecpg.server.app.create_app` includes them in.
 """
 
 from __future__ import annotations
 
-from server.api import control, experiments, floor, placing, runs, status, timeline
-from server.api.control import (
+from snakecpg.server.api import control, experiments, floor, placing, runs, status, timeline
+from snakecpg.server.api.control import (
     REPLY_TIMEOUT_S,
     FrictionReply,
     FrictionRequest,
@@ -20,9 +20,9 @@ from server.api.control import (
     SpeedRequest,
     StrictFinite,
 )
-from server.api.deps import require_token
-from server.api.errors import config_error_detail, finite_or_str
-from server.api.experiments import (
+from snakecpg.server.api.deps import require_token
+from snakecpg.server.api.errors import config_error_detail, finite_or_str
+from snakecpg.server.api.experiments import (
     CompareGroup,
     CompareReply,
     CompareRun,
@@ -32,9 +32,9 @@ from server.api.experiments import (
     ExperimentStarted,
     ShippedExperiment,
 )
-from server.api.runs import NewRunReply, NewRunRequest, RunRow
-from server.api.status import Health, Info, Limits
-from server.api.timeline import (
+from snakecpg.server.api.runs import NewRunReply, NewRunRequest, RunRow
+from snakecpg.server.api.status import Health, Info, Limits
+from snakecpg.server.api.timeline import (
     VIEWS_PREFIX,
     Change,
     Placement,

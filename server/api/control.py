@@ -14,12 +14,20 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
-from learning.config import Friction
-from server.api.deps import LiveWorker, State, TokenChecked
-from server.api.status import live_status
-from server.live.commands import MAX_SPEED_FACTOR, Command, CommandError, Pause, Resume, SetFriction, SetSpeed
-from server.live.status import FrictionChange, Status
-from server.live.worker import TrainingWorker
+from snakecpg.learning.config import Friction
+from snakecpg.server.api.deps import LiveWorker, State, TokenChecked
+from snakecpg.server.api.status import live_status
+from snakecpg.server.live.commands import (
+    MAX_SPEED_FACTOR,
+    Command,
+    CommandError,
+    Pause,
+    Resume,
+    SetFriction,
+    SetSpeed,
+)
+from snakecpg.server.live.status import FrictionChange, Status
+from snakecpg.server.live.worker import TrainingWorker
 
 REPLY_TIMEOUT_S = 30.0
 """How long a handler waits for the worker (starting a run takes about a second)."""

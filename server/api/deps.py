@@ -1,8 +1,8 @@
 """What the routers share, as FastAPI dependencies: the server's state, the live worker, the run
 folders, and the token check.
 
-:class:`ServerState` is built by :func:`server.app.create_app` (``app.state.server``) and completed by
-its lifespan (the worker, the viser port); handlers never read ``request.app.state`` themselves but
+:class:`ServerState` is built by :func:`snakecpg.server.app.create_app` (``app.state.server``) and completed
+by its lifespan (the worker, the viser port); handlers never read ``request.app.state`` themselves but
 declare what they need (``state: State``, ``worker: LiveWorker``, ...); run lookups that 404 are
 plain functions of the state (:func:`find_run`, :func:`run_poses`).
 
@@ -22,16 +22,16 @@ from typing import TYPE_CHECKING, Annotated, Any
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from learning.config import RunConfig
-from server.live.status import Status
-from server.live.worker import TrainingWorker
-from server.store import runs
-from server.store.experiments import ExperimentProcesses
-from server.store.poses import NoPoseLog, RunPoses, RunPosesCache
-from server.viewer.views import ViewRegistry
+from snakecpg.learning.config import RunConfig
+from snakecpg.server.live.status import Status
+from snakecpg.server.live.worker import TrainingWorker
+from snakecpg.server.store import runs
+from snakecpg.server.store.experiments import ExperimentProcesses
+from snakecpg.server.store.poses import NoPoseLog, RunPoses, RunPosesCache
+from snakecpg.server.viewer.views import ViewRegistry
 
 if TYPE_CHECKING:
-    from server.app import Settings
+    from snakecpg.server.app import Settings
 
 
 @dataclass

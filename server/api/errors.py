@@ -10,7 +10,7 @@ from fastapi import HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-from learning.config import ConfigError
+from snakecpg.learning.config import ConfigError
 
 
 def finite_or_str(value: Any) -> Any:

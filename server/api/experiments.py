@@ -9,11 +9,11 @@ from fastapi import APIRouter, HTTPException, Query
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
-from learning.config import ConfigError
-from server.api.deps import State, TokenChecked
-from server.api.errors import config_error_detail, unprocessable
-from server.store import experiments
-from server.store import runs as run_folders
+from snakecpg.learning.config import ConfigError
+from snakecpg.server.api.deps import State, TokenChecked
+from snakecpg.server.api.errors import config_error_detail, unprocessable
+from snakecpg.server.store import experiments
+from snakecpg.server.store import runs as run_folders
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"])
 compare_router = APIRouter(prefix="/api", tags=["experiments"])
@@ -105,7 +105,7 @@ async def list_experiments(state: State) -> list[ExperimentRow]:
 @router.get("/shipped")
 async def shipped_experiments() -> list[ShippedExperiment]:
     """The experiments that can be started here (``snakecpg experiment list``)."""
-    from learning.experiments import load_experiment, shipped
+    from snakecpg.learning.experiments import load_experiment, shipped
 
     out = []
     for name, path in shipped().items():

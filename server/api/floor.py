@@ -15,15 +15,15 @@ from fastapi import APIRouter, HTTPException, Path, Query
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
-from learning.config import Friction, from_record
-from learning.floor import PRESETS, FloorError, UnknownPatch, floor_at, floor_history
-from learning.run_folder import read_config, read_events
-from server.api.control import ask
-from server.api.deps import LiveWorker, State, TokenChecked, find_run
-from server.api.status import live_status
-from server.live.commands import ChangeFloor
-from server.live.status import FloorPatch
-from sim.floor import MAX_PATCH_CENTRE_M, MAX_PATCH_SIZE_M, MAX_PATCHES, Patch
+from snakecpg.learning.config import Friction, from_record
+from snakecpg.learning.floor import PRESETS, FloorError, UnknownPatch, floor_at, floor_history
+from snakecpg.learning.run_folder import read_config, read_events
+from snakecpg.server.api.control import ask
+from snakecpg.server.api.deps import LiveWorker, State, TokenChecked, find_run
+from snakecpg.server.api.status import live_status
+from snakecpg.server.live.commands import ChangeFloor
+from snakecpg.server.live.status import FloorPatch
+from snakecpg.sim.floor import MAX_PATCH_CENTRE_M, MAX_PATCH_SIZE_M, MAX_PATCHES, Patch
 
 router = APIRouter(prefix="/api/floor", tags=["floor"], dependencies=[TokenChecked])
 """The changes (token-checked)."""

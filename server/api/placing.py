@@ -2,7 +2,7 @@
 
 The page's Floor card sends its form's patch (shape, size, angle, friction) to turn placing by
 clicking on for its own view, or null to turn it off; the viewer then adds that patch where a click
-in that view meets the floor (:mod:`server.viewer.placing`). viser has no login, so a server with a
+in that view meets the floor (:mod:`snakecpg.server.viewer.placing`). viser has no login, so a server with a
 token never places patches by clicks: PUT answers 403 there, and the floor changes only through the
 token-checked ``/api/floor`` routes. Like ``PUT /api/views/{key}`` this sets one browser's own view,
 so it takes no token itself.
@@ -13,10 +13,10 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
-from server.api.deps import ServerState, State
-from server.api.errors import unprocessable
-from server.api.floor import PatchTemplate
-from server.viewer.views import VIEW_KEY_RE
+from snakecpg.server.api.deps import ServerState, State
+from snakecpg.server.api.errors import unprocessable
+from snakecpg.server.api.floor import PatchTemplate
+from snakecpg.server.viewer.views import VIEW_KEY_RE
 
 router = APIRouter(prefix="/api/views", tags=["timeline", "floor"])
 

@@ -1,6 +1,6 @@
 """``/api/runs``: start a new run, the runs table, one run's row, and its log downloads.
 
-A run's pose, timeline and curves are :mod:`server.api.timeline` (included before this router, so
+A run's pose, timeline and curves are :mod:`snakecpg.server.api.timeline` (included before this router, so
 ``/api/runs/{run_id}/{filename}`` does not shadow them).
 """
 
@@ -13,16 +13,16 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, Field, create_model
 
-from learning.config import ConfigError, RunConfig, merge
-from learning.config_schema import patch_model
-from learning.states import RunState
-from server.api.control import ask
-from server.api.deps import LiveWorker, State, TokenChecked, find_run, is_live
-from server.api.errors import config_error_detail
-from server.api.status import live_status
-from server.live.commands import NewRun
-from server.live.status import Status
-from server.store import runs
+from snakecpg.learning.config import ConfigError, RunConfig, merge
+from snakecpg.learning.config_schema import patch_model
+from snakecpg.learning.states import RunState
+from snakecpg.server.api.control import ask
+from snakecpg.server.api.deps import LiveWorker, State, TokenChecked, find_run, is_live
+from snakecpg.server.api.errors import config_error_detail
+from snakecpg.server.api.status import live_status
+from snakecpg.server.live.commands import NewRun
+from snakecpg.server.live.status import Status
+from snakecpg.server.store import runs
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 

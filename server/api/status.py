@@ -7,10 +7,10 @@ from typing import Any
 from fastapi import APIRouter
 from pydantic import BaseModel, Field
 
-from learning.config import MAX_FRICTION
-from server.api.deps import AnyWorker, ServerState, State
-from server.live.commands import MAX_SPEED_FACTOR
-from server.live.status import Curves, Status
+from snakecpg.learning.config import MAX_FRICTION
+from snakecpg.server.api.deps import AnyWorker, ServerState, State
+from snakecpg.server.live.commands import MAX_SPEED_FACTOR
+from snakecpg.server.live.status import Curves, Status
 
 router = APIRouter(prefix="/api", tags=["status"])
 

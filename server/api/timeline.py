@@ -15,14 +15,14 @@ from fastapi import APIRouter, HTTPException, Query
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
-from learning.landscape import best_w3_at
-from learning.pose_log import PoseLogError
-from server.api.deps import ServerState, State, find_run, is_live, run_poses
-from server.api.errors import unprocessable
-from server.live.status import CURVE_COLUMNS, Curves, round_significant
-from server.store import runs
-from server.store.poses import NoPoseLog, PoseAt, RunPoses
-from server.viewer.views import VIEW_KEY_RE, ViewState
+from snakecpg.learning.landscape import best_w3_at
+from snakecpg.learning.pose_log import PoseLogError
+from snakecpg.server.api.deps import ServerState, State, find_run, is_live, run_poses
+from snakecpg.server.api.errors import unprocessable
+from snakecpg.server.live.status import CURVE_COLUMNS, Curves, round_significant
+from snakecpg.server.store import runs
+from snakecpg.server.store.poses import NoPoseLog, PoseAt, RunPoses
+from snakecpg.server.viewer.views import VIEW_KEY_RE, ViewState
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 """A run's timeline: its routes are tagged both runs and timeline."""

@@ -1,16 +1,17 @@
 """The ``snakecpg`` command: train, bench, reproduce, sweep, experiment, replay, gait, serve.
 
 The CLI lives in ``server`` because it is the outermost layer: it may import every package, and no
-package imports it. :mod:`~server.cli.parser` builds the parser, :mod:`~server.cli.flags` generates
-one flag per config field and parses every value, :mod:`~server.cli.commands` runs each command.
+package imports it. :mod:`~snakecpg.server.cli.parser` builds the parser, :mod:`~snakecpg.server.cli.flags`
+generates one flag per config field and parses every value, :mod:`~snakecpg.server.cli.commands` runs each
+command.
 """
 
 from __future__ import annotations
 
 import sys
 
-from learning.config import ConfigError
-from server.cli.commands import (  # noqa: F401 - the names this module had before it was a package
+from snakecpg.learning.config import ConfigError
+from snakecpg.server.cli.commands import (  # noqa: F401 - the names this module had before it was a package
     _alias_run,
     _progress_bar,
     cmd_bench,
@@ -24,7 +25,7 @@ from server.cli.commands import (  # noqa: F401 - the names this module had befo
     cmd_sweep,
     cmd_train,
 )
-from server.cli.flags import (  # noqa: F401
+from snakecpg.server.cli.flags import (  # noqa: F401
     CONFIG_DEST,
     DEFAULT_RUNS_DIR,
     FLAG_ALIASES,
@@ -33,11 +34,11 @@ from server.cli.flags import (  # noqa: F401
     config_overrides,
     join_negative_values,
 )
-from server.cli.flags import drive_step as _drive_step  # noqa: F401
-from server.cli.flags import finite_float as _finite_float  # noqa: F401
-from server.cli.flags import float_list as _float_list  # noqa: F401
-from server.cli.flags import optional_float as _optional_float  # noqa: F401
-from server.cli.parser import add_engine_flags, make_parser  # noqa: F401
+from snakecpg.server.cli.flags import drive_step as _drive_step  # noqa: F401
+from snakecpg.server.cli.flags import finite_float as _finite_float  # noqa: F401
+from snakecpg.server.cli.flags import float_list as _float_list  # noqa: F401
+from snakecpg.server.cli.flags import optional_float as _optional_float  # noqa: F401
+from snakecpg.server.cli.parser import add_engine_flags, make_parser  # noqa: F401
 
 
 def main(argv: list[str] | None = None) -> int:

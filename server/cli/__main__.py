@@ -1,7 +1,8 @@
-"""``python -m server.cli``: the ``snakecpg`` command (the served process and the tests start it so)."""
+"""``python -m snakecpg.server.cli``: the ``snakecpg`` command (the served process and the tests start it
+so)."""
 
 import sys
 
-from server.cli import main
+from snakecpg.server.cli import main
 
 sys.exit(main())

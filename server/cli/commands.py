@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from learning.config import ConfigError
-from server.cli.flags import build_config, config_overrides
+from snakecpg.learning.config import ConfigError
+from snakecpg.server.cli.flags import build_config, config_overrides
 
 
 def _fmt(value: float | None, spec: str) -> str:
@@ -19,7 +19,7 @@ def _fmt(value: float | None, spec: str) -> str:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from learning.training import train
+    from snakecpg.learning.training import train
 
     cfg = build_config(args)
     trainer, summary = train(cfg, runs_dir=args.runs_dir, plots=not args.no_plots, progress=not args.quiet)
@@ -36,7 +36,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from learning.bench import format_bench, run_bench
+    from snakecpg.learning.bench import format_bench, run_bench
 
     cfg = build_config(args)
     result = run_bench(cfg, sim_s=args.sim_seconds, repeats=args.repeats)
@@ -45,7 +45,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment_list(args: argparse.Namespace) -> int:
-    from learning.experiments import load_experiment, shipped
+    from snakecpg.learning.experiments import load_experiment, shipped
 
     for name, path in shipped().items():
         experiment = load_experiment(path)
@@ -58,10 +58,10 @@ def cmd_experiment_list(args: argparse.Namespace) -> int:
 
 def _progress_bar(experiment, folder, quiet: bool):
     """A tqdm bar over the experiment's runs, started at those already done, and the progress
-    callback of :func:`learning.experiments.run_experiment` that moves it."""
+    callback of :func:`snakecpg.learning.experiments.run_experiment` that moves it."""
     from tqdm import tqdm
 
-    from learning.experiments import ExperimentFolder
+    from snakecpg.learning.experiments import ExperimentFolder
 
     bar = tqdm(total=len(experiment.runs()), unit="run", dynamic_ncols=True, disable=quiet)
     states = ExperimentFolder(folder, experiment).states().values()
@@ -77,7 +77,12 @@ def _progress_bar(experiment, folder, quiet: bool):
 def cmd_experiment_run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from learning.experiments import experiment_report, find_experiment, format_report, run_experiment
+    from snakecpg.learning.experiments import (
+        experiment_report,
+        find_experiment,
+        format_report,
+        run_experiment,
+    )
 
     experiment = find_experiment(args.experiment)
     folder = Path(args.out) if args.out else Path(args.experiments_dir) / experiment.name
@@ -95,7 +100,7 @@ def cmd_experiment_run(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment_report(args: argparse.Namespace) -> int:
-    from learning.experiments import experiment_report, format_report, write_figures
+    from snakecpg.learning.experiments import experiment_report, format_report, write_figures
 
     report = experiment_report(args.folder)
     if not args.no_figures:
@@ -109,7 +114,7 @@ def _alias_run(args: argparse.Namespace, experiment, tags) -> list:
     folder is printed first, so a killed command can be resumed or reported); the runs' results."""
     from pathlib import Path
 
-    from learning.experiments import run_alias
+    from snakecpg.learning.experiments import run_alias
 
     folder = Path(args.experiments_dir) / experiment.name
     print(f"experiment {experiment.name}: {len(experiment.runs())} runs in {folder}", flush=True)
@@ -121,13 +126,13 @@ def _alias_run(args: argparse.Namespace, experiment, tags) -> list:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from learning.experiments.reproduction import (
+    from snakecpg.learning.experiments.reproduction import (
         adaptation,
         format_adaptation,
         format_reproduction,
         reproduction_experiment,
     )
-    from learning.experiments.running import save_results
+    from snakecpg.learning.experiments.running import save_results
 
     cfg = build_config(args)  # checks every flag before anything runs
     seeds = list(range(args.seeds))
@@ -147,8 +152,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from learning.experiments.running import save_results
-    from learning.experiments.steering import (
+    from snakecpg.learning.experiments.running import save_results
+    from snakecpg.learning.experiments.steering import (
         format_steering,
         judge_steering,
         parse_condition,
@@ -182,7 +187,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from learning.replay import replay
+    from snakecpg.learning.replay import replay
 
     result = replay(args.run_dir, runs_dir=args.runs_dir)
     print(json.dumps(result, indent=2))
@@ -191,7 +196,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def _check_frictions(frictions: list[float]) -> None:
     """ConfigError naming ``--frictions`` for a value outside the accepted friction range."""
-    from learning.config import check_friction
+    from snakecpg.learning.config import check_friction
 
     for mu in frictions:
         try:
@@ -203,9 +208,15 @@ def _check_frictions(frictions: list[float]) -> None:
 def cmd_landscape(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from learning.config import from_record, merge
-    from learning.landscape import Policy, format_landscape, format_regrets, landscapes, policy_from_run
-    from learning.run_folder import read_config
+    from snakecpg.learning.config import from_record, merge
+    from snakecpg.learning.landscape import (
+        Policy,
+        format_landscape,
+        format_regrets,
+        landscapes,
+        policy_from_run,
+    )
+    from snakecpg.learning.run_folder import read_config
 
     policies = []  # (config, policy): a run's policy at each time, or the weights given
     if args.run is not None:
@@ -242,7 +253,7 @@ def _run_folders(paths: list[str]) -> list[str]:
     """Each path as given, or for an experiment folder (one with experiment.json) its run folders."""
     from pathlib import Path
 
-    from learning.experiments import EXPERIMENT_FILE, RUNS_SUBDIR, read_experiment_record
+    from snakecpg.learning.experiments import EXPERIMENT_FILE, RUNS_SUBDIR, read_experiment_record
 
     out = []
     for path in paths:
@@ -256,7 +267,7 @@ def _run_folders(paths: list[str]) -> list[str]:
 
 
 def cmd_gait(args: argparse.Namespace) -> int:
-    from learning.gait import (
+    from snakecpg.learning.gait import (
         format_gait,
         format_step,
         format_wander,
@@ -291,6 +302,6 @@ def cmd_gait(args: argparse.Namespace) -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from server.app import serve
+    from snakecpg.server.app import serve
 
     return serve(args, config_overrides(args))

@@ -6,7 +6,7 @@ docstring as its help; ``--config FILE.toml`` first, then the flags on top). A f
 help says: numbers (negative ones and ``1e-5`` too, with or without ``=``), ``none`` for an optional
 number, a list of numbers as ``a,b,c``, ``"[a, b, c]"`` or ``"a b c"``, a schedule as ``"T:V,T:V"``.
 Only the flags given reach the config, which :func:`build_config` checks whole (a
-:class:`~learning.config.ConfigError` names the field before anything runs).
+:class:`~snakecpg.learning.config.ConfigError` names the field before anything runs).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import math
 import re
 import typing
 
-from learning.config import ConfigError, RunConfig, from_dict, load_toml, merge, nest
-from learning.config_schema import ConfigField, config_fields, is_schedule
+from snakecpg.learning.config import ConfigError, RunConfig, from_dict, load_toml, merge, nest
+from snakecpg.learning.config_schema import ConfigField, config_fields, is_schedule
 
 DEFAULT_RUNS_DIR = "runs"
 CONFIG_DEST = "config:"

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from learning.gait import SCAN_COMMON, SCAN_DIFFERENCES, SCAN_FRICTIONS
-from learning.landscape import DEFAULT_POINTS, DEFAULT_SECONDS, DEFAULT_SETTLE_S
-from server.cli.commands import (
+from snakecpg.learning.gait import SCAN_COMMON, SCAN_DIFFERENCES, SCAN_FRICTIONS
+from snakecpg.learning.landscape import DEFAULT_POINTS, DEFAULT_SECONDS, DEFAULT_SETTLE_S
+from snakecpg.server.cli.commands import (
     cmd_bench,
     cmd_experiment_list,
     cmd_experiment_report,
@@ -19,7 +19,7 @@ from server.cli.commands import (
     cmd_sweep,
     cmd_train,
 )
-from server.cli.flags import (
+from snakecpg.server.cli.flags import (
     CONFIG_DEST,
     DEFAULT_RUNS_DIR,
     add_config_flags,

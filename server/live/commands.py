@@ -1,6 +1,6 @@
 """Typed commands from the web side (REST handlers) to the training worker.
 
-Only the worker thread touches MuJoCo and the :class:`~learning.training.Trainer`. Everything else
+Only the worker thread touches MuJoCo and the :class:`~snakecpg.learning.training.Trainer`. Everything else
 puts one of these on the worker's queue; the worker applies it between two control steps and answers
 through ``reply`` (a :class:`concurrent.futures.Future`) when the sender wants an answer.
 :data:`Command` is the union of them all: the worker's dispatch matches every one.
@@ -12,8 +12,8 @@ import time
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 
-from learning.config import RunConfig
-from sim.floor import Patch
+from snakecpg.learning.config import RunConfig
+from snakecpg.sim.floor import Patch
 
 MAX_SPEED_FACTOR = 1000.0
 """Largest accepted real-time factor for paced speeds; above what one core can do anyway."""
@@ -55,7 +55,7 @@ class SetFriction(_CommandBase):
 
 @dataclass
 class ChangeFloor(_CommandBase):
-    """Change the floor's patches from the next control step on (:mod:`learning.floor`): ``add``
+    """Change the floor's patches from the next control step on (:mod:`snakecpg.learning.floor`): ``add``
     ``patch``; ``update`` patch ``patch_id`` with the fields in ``fields`` (the rest kept);
     ``remove`` patch ``patch_id``; ``clear`` them all."""
 

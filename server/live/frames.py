@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learning.training import BodyPose, Trainer
-from sim.model import SnakeModelConfig
+from snakecpg.learning.training import BodyPose, Trainer
+from snakecpg.sim.model import SnakeModelConfig
 
 
 @dataclass

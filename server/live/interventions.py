@@ -7,10 +7,10 @@ from __future__ import annotations
 import collections
 from typing import Any
 
-from learning.floor import updated
-from learning.training import Trainer
-from server.live.commands import ChangeFloor, CommandError, SetFriction
-from server.live.status import FrictionChange
+from snakecpg.learning.floor import updated
+from snakecpg.learning.training import Trainer
+from snakecpg.server.live.commands import ChangeFloor, CommandError, SetFriction
+from snakecpg.server.live.status import FrictionChange
 
 
 class FrictionChanges:
@@ -66,8 +66,9 @@ class FrictionChanges:
 def change_floor(trainer: Trainer, command: ChangeFloor, paused: bool) -> dict[str, Any]:
     """Ask ``trainer``'s floor for ``command``'s change; the answer: the run, the op, the patch's id
     and the sim time the change applies at (``pending`` while the run is paused: it applies when it
-    resumes). :class:`~learning.floor.FloorError` (its :class:`~learning.floor.UnknownPatch` for an
-    id the floor does not hold) if the change cannot be made."""
+    resumes). :class:`~snakecpg.learning.floor.FloorError` (its
+    :class:`~snakecpg.learning.floor.UnknownPatch` for an id the floor does not hold) if the change cannot be
+    made."""
     floor = trainer.floor
     patch = command.patch
     if command.op == "update":

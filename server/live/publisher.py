@@ -1,17 +1,17 @@
 """Where the training worker sends what the 3D view shows: the :class:`Publisher` protocol.
 
 The worker calls every method from its own thread, at fixed wall-clock rates (never per step). The
-viser view (:class:`server.viewer.viewer.ViserViewer`) implements it; :class:`NullPublisher` shows nothing
-(tests, and a server whose view failed).
+viser view (:class:`snakecpg.server.viewer.viewer.ViserViewer`) implements it; :class:`NullPublisher` shows
+nothing (tests, and a server whose view failed).
 """
 
 from __future__ import annotations
 
 from typing import Protocol
 
-from server.live.frames import Frame
-from server.live.history import TrailBuffer
-from server.live.status import Status
+from snakecpg.server.live.frames import Frame
+from snakecpg.server.live.history import TrailBuffer
+from snakecpg.server.live.status import Status
 
 
 class Publisher(Protocol):

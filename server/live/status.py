@@ -14,13 +14,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from learning.landscape import best_w3_at
-from learning.states import RunState
+from snakecpg.learning.landscape import best_w3_at
+from snakecpg.learning.states import RunState
 
 if TYPE_CHECKING:
-    from learning.training import StepRecord, Trainer
-    from server.live.history import DownsampledHistory
-    from server.live.pacing import Pacer
+    from snakecpg.learning.training import StepRecord, Trainer
+    from snakecpg.server.live.history import DownsampledHistory
+    from snakecpg.server.live.pacing import Pacer
 
 
 class _Frozen(BaseModel):

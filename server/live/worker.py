@@ -1,9 +1,10 @@
 """The training worker: the one thread that owns MuJoCo and the Trainer.
 
-It runs control steps paced so that sim time tracks wall time x ``speed`` (:mod:`~server.live.pacing`),
-applies the commands the web side queued between two steps, keeps the status and curves any thread
-may read (:mod:`~server.live.status`), and publishes to the 3D view at fixed wall-clock rates, never
-per step: poses ~30 Hz (:mod:`~server.live.frames`), the trail ~4 Hz; the curves are taken ~2 Hz.
+It runs control steps paced so that sim time tracks wall time x ``speed``
+(:mod:`~snakecpg.server.live.pacing`), applies the commands the web side queued between two steps, keeps the
+status and curves any thread may read (:mod:`~snakecpg.server.live.status`), and publishes to the 3D view at
+fixed wall-clock rates, never per step: poses ~30 Hz (:mod:`~snakecpg.server.live.frames`), the trail ~4 Hz;
+the curves are taken ~2 Hz.
 
 Why the publishing happens here and not in a web thread: ``mj_step`` releases the GIL, and every
 re-acquire waits for whichever Python thread holds it. A busy web thread would collapse the training
@@ -22,10 +23,10 @@ from concurrent.futures import Future
 from pathlib import Path
 from typing import Any, assert_never
 
-from learning.config import RunConfig
-from learning.states import RunState
-from learning.training import StepRecord, Trainer
-from server.live.commands import (
+from snakecpg.learning.config import RunConfig
+from snakecpg.learning.states import RunState
+from snakecpg.learning.training import StepRecord, Trainer
+from snakecpg.server.live.commands import (
     ChangeFloor,
     Command,
     CommandError,
@@ -36,13 +37,21 @@ from server.live.commands import (
     SetSpeed,
     Shutdown,
 )
-from server.live.frames import Frame, PoseTrack, live_frame
-from server.live.history import DownsampledHistory, TrailBuffer
-from server.live.interventions import FrictionChanges, change_floor
-from server.live.pacing import Pacer, RateMeter
-from server.live.publisher import NullPublisher, Publisher
-from server.live.status import CURVE_COLUMNS, Curves, FloorView, Status, curve_row, curves_of, status_of
-from sim.coupled import NumericalFault
+from snakecpg.server.live.frames import Frame, PoseTrack, live_frame
+from snakecpg.server.live.history import DownsampledHistory, TrailBuffer
+from snakecpg.server.live.interventions import FrictionChanges, change_floor
+from snakecpg.server.live.pacing import Pacer, RateMeter
+from snakecpg.server.live.publisher import NullPublisher, Publisher
+from snakecpg.server.live.status import (
+    CURVE_COLUMNS,
+    Curves,
+    FloorView,
+    Status,
+    curve_row,
+    curves_of,
+    status_of,
+)
+from snakecpg.sim.coupled import NumericalFault
 
 log = logging.getLogger("snakecpg.server")
 

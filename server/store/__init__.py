@@ -1,5 +1,5 @@
 """Run and experiment folders as the server reads them: the runs table and downloads
-(:mod:`~server.store.runs`), experiment folders, their processes and the compare view
-(:mod:`~server.store.experiments`), and any run's pose log read back as poses
-(:mod:`~server.store.poses`). The folders' file names belong to :mod:`learning.run_folder`.
+(:mod:`~snakecpg.server.store.runs`), experiment folders, their processes and the compare view
+(:mod:`~snakecpg.server.store.experiments`), and any run's pose log read back as poses
+(:mod:`~snakecpg.server.store.poses`). The folders' file names belong to :mod:`snakecpg.learning.run_folder`.
 """

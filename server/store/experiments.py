@@ -2,8 +2,8 @@
 shipped experiment beside the live run, and comparing any runs' curves.
 
 An experiment started from the page runs as its own process (``snakecpg experiment run FILE --out
-DIR --jobs N --quiet``, :mod:`learning.experiments`), so it never shares a core's GIL with the live run;
-the server only reads the ``experiment.json`` the runner rewrites after every run. A run is named
+DIR --jobs N --quiet``, :mod:`snakecpg.learning.experiments`), so it never shares a core's GIL with the live
+run; the server only reads the ``experiment.json`` the runner rewrites after every run. A run is named
 ``<run_id>`` (a single run in the runs folder) or ``<experiment_id>/<run_id>`` (a run of an
 experiment).
 """
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from learning.config import ConfigError
-from learning.experiments import (
+from snakecpg.learning.config import ConfigError
+from snakecpg.learning.experiments import (
     EXPERIMENT_FILE,
     RUNS_SUBDIR,
     ExperimentFolder,
@@ -35,9 +35,9 @@ from learning.experiments import (
     shipped,
     to_toml,
 )
-from learning.run_folder import run_state
-from server.live.status import CURVE_COLUMNS
-from server.store import runs as run_folders
+from snakecpg.learning.run_folder import run_state
+from snakecpg.server.live.status import CURVE_COLUMNS
+from snakecpg.server.store import runs as run_folders
 
 EXPERIMENTS_SUBDIR = "experiments"
 COMPARE_COLUMNS = tuple(c for c in CURVE_COLUMNS if c != "t_s")
@@ -208,7 +208,7 @@ def start_experiment(
     file.write_text(text)
     # Listed at once (every run pending) until the runner's first write.
     ExperimentFolder(folder, parse_experiment(doc, text)).write({}, {}, "local")
-    cmd = [sys.executable, "-m", "server.cli", "experiment", "run", str(file), "--out", str(folder)]
+    cmd = [sys.executable, "-m", "snakecpg.server.cli", "experiment", "run", str(file), "--out", str(folder)]
     cmd += ["--jobs", str(jobs), "--quiet"]
     procs.start(experiment_id, cmd, folder / "driver.log")
     return {
@@ -290,7 +290,7 @@ def compare(runs_dir: Path, refs: list[str], columns: list[str], points: int) ->
 
 def _rounded(values: np.ndarray) -> list[float | None]:
     """Short JSON numbers; NaN (no data there) as null."""
-    from server.live.status import round_significant
+    from snakecpg.server.live.status import round_significant
 
     values = np.asarray(values, dtype=float)
     out: list[float | None] = list(round_significant(np.nan_to_num(values)))

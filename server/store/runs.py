@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from learning.pose_log import whole_records
-from learning.run_folder import (
+from snakecpg.learning.pose_log import whole_records
+from snakecpg.learning.run_folder import (
     CONFIG_FILE,
     EVENTS_FILE,
     FLOOR_FILE,
@@ -31,8 +31,8 @@ from learning.run_folder import (
     read_metrics,
     read_summary,
 )
-from learning.states import RunState
-from server.live.status import Status
+from snakecpg.learning.states import RunState
+from snakecpg.server.live.status import Status
 
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
 # The run folder's file names are learning.run_folder's: LOG_FILES can be downloaded one by one (and

@@ -1,4 +1,4 @@
-"""What serving the dashboard costs: ``python -m server.tools.bench`` (:func:`run_serve_bench`).
+"""What serving the dashboard costs: ``python -m snakecpg.server.tools.bench`` (:func:`run_serve_bench`).
 
 Measured on the real thing: ``snakecpg serve`` in a subprocess at "max" speed, with one viewer, a
 headless Debian chromium page driven by Playwright, showing the dashboard (and so the viser view).
@@ -16,8 +16,8 @@ headless Debian chromium page driven by Playwright, showing the dashboard (and s
   round trip (the reply comes after that step) is reported too.
 
 ``--load`` measures the training speed under load (:func:`run_load_bench`); ``--experiments`` what
-experiments cost (:mod:`server.tools.bench_experiments`); ``--scrub`` what time travel costs
-(:mod:`server.tools.bench_scrub`).
+experiments cost (:mod:`snakecpg.server.tools.bench_experiments`); ``--scrub`` what time travel costs
+(:mod:`snakecpg.server.tools.bench_scrub`).
 
 Numbers depend on the machine (and on whatever else it runs): compare ratios from one run.
 """
@@ -35,11 +35,11 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
-from learning.bench import time_training
-from learning.config import RunConfig
-from server.tools.browser import CHROMIUM, CHROMIUM_ARGS, require_chromium
-from server.tools.served import get_json, post, served_rtf, start_server, stop_server, wait_status
-from server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
+from snakecpg.learning.bench import time_training
+from snakecpg.learning.config import RunConfig
+from snakecpg.server.tools.browser import CHROMIUM, CHROMIUM_ARGS, require_chromium
+from snakecpg.server.tools.served import get_json, post, served_rtf, start_server, stop_server, wait_status
+from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
 
 
 def headless_rtf(sim_s: float = 20.0) -> float:
@@ -99,8 +99,8 @@ def load(base: str, pid: int, seconds: float, viewers: int = 10, rate_hz: float 
 
     import httpx
 
-    from server.tools.longrun import rss_mb
-    from server.tools.served import get, status
+    from snakecpg.server.tools.longrun import rss_mb
+    from snakecpg.server.tools.served import get, status
 
     errors: list[str] = []
     stop = threading.Event()
@@ -261,18 +261,20 @@ def run_serve_bench(
 if __name__ == "__main__":
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m server.tools.bench", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m snakecpg.server.tools.bench", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--load", action="store_true", help="only the load measurement (about 80 s)")
     parser.add_argument("--scrub", action="store_true", help="only time travel's cost (about 70 s)")
     parser.add_argument("--experiments", action="store_true", help="only what experiments cost (a few min)")
     parser.add_argument("--run-s", type=float, default=600.0, help="--experiments: sim seconds per run")
     args = parser.parse_args()
     if args.experiments:
-        from server.tools.bench_experiments import run_experiment_bench
+        from snakecpg.server.tools.bench_experiments import run_experiment_bench
 
         print(json.dumps(run_experiment_bench(run_s=args.run_s), indent=2))
     elif args.scrub:
-        from server.tools.bench_scrub import run_scrub_bench
+        from snakecpg.server.tools.bench_scrub import run_scrub_bench
 
         print(json.dumps(run_scrub_bench(), indent=2))
     else:

@@ -1,4 +1,5 @@
-"""What experiments cost: ``python -m server.tools.bench --experiments`` (:func:`run_experiment_bench`).
+"""What experiments cost: ``python -m snakecpg.server.tools.bench --experiments``
+(:func:`run_experiment_bench`).
 
 An 8-run experiment's throughput on the local engine with 2 jobs against 1, on Ray (started on this
 machine, its start-up included) against local, and the live run's real-time factor while a 1-job
@@ -13,12 +14,12 @@ import tempfile
 import time
 from typing import Any
 
-from server.tools.served import post, served_rtf, start_server, stop_server, wait_status
+from snakecpg.server.tools.served import post, served_rtf, start_server, stop_server, wait_status
 
 
 def run_experiment_bench(run_s: float = 600.0, window_s: float = 15.0) -> dict[str, Any]:
     """See the module docstring: 8 runs of ``run_s`` sim seconds each (seeds 0-7)."""
-    from learning.experiments import parse_experiment, run_experiment
+    from snakecpg.learning.experiments import parse_experiment, run_experiment
 
     experiment = parse_experiment(
         {"name": "bench-8", "base": {"duration_s": run_s}, "grid": {"seed": list(range(8))}}

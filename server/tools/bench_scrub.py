@@ -1,4 +1,4 @@
-"""What time travel costs: ``python -m server.tools.bench --scrub`` (:func:`run_scrub_bench`).
+"""What time travel costs: ``python -m snakecpg.server.tools.bench --scrub`` (:func:`run_scrub_bench`).
 
 The live run's real-time factor at max speed alone, with one browser watching it, and with one
 browser scrubbing (playing at x10) a finished run; and, in a window of its own (capturing the frames
@@ -19,9 +19,17 @@ import tempfile
 import time
 from typing import Any
 
-from server.tools.browser import CHROMIUM, CHROMIUM_ARGS, chromium_pids, pin, require_chromium
-from server.tools.served import get_json, post, put, served_rtf, start_server, stop_server, wait_status
-from server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
+from snakecpg.server.tools.browser import CHROMIUM, CHROMIUM_ARGS, chromium_pids, pin, require_chromium
+from snakecpg.server.tools.served import (
+    get_json,
+    post,
+    put,
+    served_rtf,
+    start_server,
+    stop_server,
+    wait_status,
+)
+from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
 
 
 def _own_pose_frames(frames: list[tuple[float, bytes]]) -> int:

@@ -1,6 +1,6 @@
 """The byte-identity check for changes that must not change behaviour: record, change, compare.
 
-``python -m server.tools.identity record DIR`` writes into DIR:
+``python -m snakecpg.server.tools.identity record DIR`` writes into DIR:
 
 * ``run.json``: the sha256 of a 300 s run's metrics.csv, events.jsonl, pose.bin and motoneurons.bin
   (``snakecpg train --duration 300 --seed 3 --friction-schedule "0:1.0,150:0.1"``, run as a
@@ -9,17 +9,21 @@
 * ``cli.json``: every command and sub-command with its flags (option strings, defaults, choices);
 * ``digests.json``: each shipped experiment's digest (its run ids and whole configs) and run count.
 
-``python -m server.tools.identity compare BEFORE AFTER`` says what differs: the run's files (must be
+``python -m snakecpg.server.tools.identity compare BEFORE AFTER`` says what differs: the run's files (must be
 identical), API paths and methods, schema names and their structure (descriptions and titles are
 compared apart: they are documentation), flags (new ones allowed, none gone or changed), digests.
 It exits 1 on a difference that is not an addition. Record on the old commit (``git worktree add``)
-with this file run by path and ``PYTHONPATH`` set to the old tree; it imports only names both have.
+with this file run by path and ``PYTHONPATH`` set to the old tree; it imports only names both have,
+under the old tree's layout (a tree from before the ``snakecpg`` package has top-level ``server`` and
+``learning``: :func:`package`).
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import importlib
+import importlib.util
 import json
 import os
 import subprocess
@@ -38,9 +42,32 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def package() -> str:
+    """The prefix of the recorded tree's module names: ``"snakecpg."``, or ``""`` for a tree from
+    before the snakecpg package (its top-level ``server`` on ``sys.path``, with no ``snakecpg/`` beside
+    it)."""
+    spec = importlib.util.find_spec("server")  # only a checkout on sys.path (PYTHONPATH, cwd) has one
+    if spec is not None and spec.origin and not (Path(spec.origin).parent.parent / "snakecpg").is_dir():
+        return ""
+    return "snakecpg."
+
+
+def _module(name: str) -> Any:
+    return importlib.import_module(package() + name)
+
+
 def record_run(out: Path) -> dict[str, str]:
     with tempfile.TemporaryDirectory() as runs:
-        cmd = [sys.executable, "-m", "server.cli", "train", *RUN_ARGS, "--runs-dir", runs, "--quiet"]
+        cmd = [
+            sys.executable,
+            "-m",
+            package() + "server.cli",
+            "train",
+            *RUN_ARGS,
+            "--runs-dir",
+            runs,
+            "--quiet",
+        ]
         done = subprocess.run([*cmd, "--no-plots"], capture_output=True, text=True, env=os.environ.copy())
         if done.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stderr}")
@@ -52,8 +79,7 @@ def record_run(out: Path) -> dict[str, str]:
 
 
 def record_cli() -> dict[str, Any]:
-    from server.cli import make_parser
-
+    make_parser = _module("server.cli").make_parser
     out: dict[str, Any] = {}
 
     def walk(parser: argparse.ArgumentParser, name: str) -> None:
@@ -77,16 +103,16 @@ def record_cli() -> dict[str, Any]:
 
 
 def record_digests() -> dict[str, Any]:
-    from learning.study import load_study, shipped
-
+    study = _module("learning.study")
+    load_study, shipped = study.load_study, study.shipped
     return {
         name: [load_study(path).digest(), len(load_study(path).runs())] for name, path in shipped().items()
     }
 
 
 def record(out: Path) -> None:
-    from server.app import Settings, create_app
-
+    app = _module("server.app")
+    Settings, create_app = app.Settings, app.create_app
     out.mkdir(parents=True, exist_ok=True)
     (out / "openapi.json").write_text(json.dumps(create_app(Settings(autostart=False)).openapi(), indent=1))
     (out / "cli.json").write_text(json.dumps(record_cli(), indent=1, sort_keys=True))
@@ -185,7 +211,7 @@ def compare(before: Path, after: Path) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m server.tools.identity", description=__doc__.split("\n")[0]
+        prog="python -m snakecpg.server.tools.identity", description=__doc__.split("\n")[0]
     )
     sub = parser.add_subparsers(dest="what", required=True)
     sub.add_parser("record", help="record the run, schema, flags and digests").add_argument("dir", type=Path)

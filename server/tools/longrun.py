@@ -1,5 +1,5 @@
-"""``python -m server.tools.longrun``: a full paper run (3000 sim s) served at max speed with one viewer
-connected (a receive-only websocket client). Samples the server's resident memory every few seconds,
+"""``python -m snakecpg.server.tools.longrun``: a full paper run (3000 sim s) served at max speed with one
+viewer connected (a receive-only websocket client). Samples the server's resident memory every few seconds,
 then checks that every metrics.csv row is present. Takes about two minutes on this machine."""
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import psutil
 
-from learning.run_folder import read_metrics, read_summary
-from server.tools.served import get_json, post, start_server, status, stop_server, wait_status
-from server.tools.viewer_probe import ReceiveOnlyViewer
+from snakecpg.learning.run_folder import read_metrics, read_summary
+from snakecpg.server.tools.served import get_json, post, start_server, status, stop_server, wait_status
+from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer
 
 
 def rss_mb(pid: int) -> float:

@@ -9,7 +9,7 @@ server::
 
     .venv/bin/python server/tools/screenshot.py docs/img/dashboard.png
 
-(or ``python -m server.tools.screenshot``). The picture is palette-quantised with Pillow so that it
+(or ``python -m snakecpg.server.tools.screenshot``). The picture is palette-quantised with Pillow so that it
 stays small enough for a README (about 180 kB). Never downloads a browser: it drives
 ``/usr/bin/chromium``. viser's notice that WebGL runs in software (headless chromium has no GPU) is
 hidden from the picture.
@@ -29,11 +29,11 @@ if str(ROOT) not in sys.path:  # run by its path, ``python server/tools/screensh
     sys.path.insert(0, str(ROOT))
 
 try:  # the tools' own homes (server/tools/)
-    from server.tools.browser import CHROMIUM, CHROMIUM_ARGS
-    from server.tools.served import get_json, post, start_server, stop_server, wait_status
+    from snakecpg.server.tools.browser import CHROMIUM, CHROMIUM_ARGS
+    from snakecpg.server.tools.served import get_json, post, start_server, stop_server, wait_status
 except ImportError:  # the flat server/ of before: the same functions
-    from server.bench import CHROMIUM, CHROMIUM_ARGS
-    from server.served import get_json, post, start_server, stop_server, wait_status
+    from snakecpg.server.bench import CHROMIUM, CHROMIUM_ARGS
+    from snakecpg.server.served import get_json, post, start_server, stop_server, wait_status
 
 DEFAULT_OUT = ROOT / "docs" / "img" / "dashboard.png"
 TIMEOUT_MS = 60_000

@@ -1,8 +1,8 @@
 """``snakecpg serve`` in a subprocess, and a small client for its REST API.
 
-The benchmarks (:mod:`server.tools.bench`), the long-run check (:mod:`server.tools.longrun`) and the
-tests drive the real server this way: free loopback ports, a wait until it answers, JSON requests, and
-a clean stop by signal.
+The benchmarks (:mod:`snakecpg.server.tools.bench`), the long-run check
+(:mod:`snakecpg.server.tools.longrun`) and the tests drive the real server this way: free loopback ports, a
+wait until it answers, JSON requests, and a clean stop by signal.
 """
 
 from __future__ import annotations
@@ -88,7 +88,16 @@ def start_server(
     process and the API's base URL once it answers. With ``capture`` its output is kept (read it
     from :func:`stop_server`); otherwise it is discarded."""
     port, viser_port = free_port(), free_port()
-    cmd = [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viser-port", str(viser_port)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakecpg.server.cli",
+        "serve",
+        "--port",
+        str(port),
+        "--viser-port",
+        str(viser_port),
+    ]
     out = subprocess.PIPE if capture else subprocess.DEVNULL
     proc = subprocess.Popen(
         [*cmd, "--runs-dir", str(runs_dir), *extra],

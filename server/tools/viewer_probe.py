@@ -61,7 +61,7 @@ def camera_message() -> bytes:
 class ReceiveOnlyViewer:
     """Connects to the viser server on ``port`` in a thread and receives until :meth:`close`.
 
-    ``path`` is the websocket path (``/view/<key>`` for a timeline view, :mod:`server.viewer.views`).
+    ``path`` is the websocket path (``/view/<key>`` for a timeline view, :mod:`snakecpg.server.viewer.views`).
     ``frames`` counts the websocket frames received and ``times`` holds when (perf_counter); with
     ``keep=True`` they are kept in ``received`` as (time, payload). A failure is kept in ``error``.
     A context manager.

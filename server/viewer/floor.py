@@ -1,6 +1,6 @@
 """The floor's patches in the 3D view: thin, slightly transparent slabs just above the floor (boxes for
 rectangles, cylinders for discs), coloured by friction with the trail's colour map
-(:func:`~server.viewer.meshes.friction_rgb`).
+(:func:`~snakecpg.server.viewer.meshes.friction_rgb`).
 
 :func:`patch_shapes` says what each patch's node looks like (pure); :class:`FloorPatches` draws a
 floor on one scene, the shared one (the live run's floor) or a browser's own (a run's floor at the
@@ -18,8 +18,8 @@ from typing import Any, Literal
 import numpy as np
 import viser
 
-from server.viewer.meshes import friction_rgb, yaw_wxyz
-from sim.floor import MAX_PATCHES
+from snakecpg.server.viewer.meshes import friction_rgb, yaw_wxyz
+from snakecpg.sim.floor import MAX_PATCHES
 
 LIVE_ROOT = "/floor_patches"
 """The live floor's nodes hang under this name (shared scene)."""
@@ -49,8 +49,8 @@ class PatchShape:
 
 
 def patch_shapes(patches: list[dict[str, Any]], root: str = LIVE_ROOT) -> list[PatchShape]:
-    """The nodes of ``patches`` (tables with ``id`` and :class:`sim.floor.Patch`'s fields, in the order
-    added), one per patch, named ``{root}/p{id}``."""
+    """The nodes of ``patches`` (tables with ``id`` and :class:`snakecpg.sim.floor.Patch`'s fields, in the
+    order added), one per patch, named ``{root}/p{id}``."""
     if not patches:
         return []
     colours = friction_rgb(np.array([float(p["friction"]) for p in patches]))

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from sim.model import SnakeModelConfig
+from snakecpg.sim.model import SnakeModelConfig
 
 MN_BAR_OFFSET_M = 0.05
 """Distance of the motoneuron bars from the body axis (outside the wheels)."""

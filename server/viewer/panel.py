@@ -6,8 +6,8 @@ follows the snake, and a button that puts the camera back. The following itself 
 called from the worker thread with each frame.
 
 Each browser's viser view is told apart by the view key in its websocket path
-(``/view/<key>``, :mod:`server.viewer.views`): the page makes one per tab, and ``PUT /api/views/<key>``
-sets what that view shows.
+(``/view/<key>``, :mod:`snakecpg.server.viewer.views`): the page makes one per tab, and ``PUT
+/api/views/<key>`` sets what that view shows.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from server.viewer.views import ViewRegistry, view_key_from_path
+from snakecpg.server.viewer.views import ViewRegistry, view_key_from_path
 
 CAMERA_OFFSET = np.array([-0.7, -1.1, 0.8])
 """Where a following camera starts, relative to the snake's centroid (m)."""

@@ -1,6 +1,6 @@
 """Placing a floor patch by clicking the floor in the 3D view, on a server without a token.
 
-viser has no login, so on a server with a token none of this is set up (:func:`server.app.create_app`
+viser has no login, so on a server with a token none of this is set up (:func:`snakecpg.server.app.create_app`
 never hands the viewer the worker's ``submit``) and ``PUT /api/views/<key>/placing`` answers 403:
 there the floor changes only through the page's authenticated API.
 
@@ -9,7 +9,7 @@ Without a token, a browser's Floor card turns clicking on with ``PUT /api/views/
 live run, :class:`ClickPlacer` listens for clicks in it (viser's per-client ``scene.on_click``, so
 no other browser's clicks do anything); a click asks the worker to add that patch centred where the
 click's ray meets the floor, with the same command ``POST /api/floor/patches`` sends
-(:class:`~server.live.commands.ChangeFloor`, source "viewer click", so it is logged and replays
+(:class:`~snakecpg.server.live.commands.ChangeFloor`, source "viewer click", so it is logged and replays
 like any change). The answer, or why nothing was placed, shows as a notification in that view.
 """
 
@@ -23,10 +23,10 @@ from concurrent.futures import Future
 
 import viser
 
-from server.live.commands import ChangeFloor
-from server.viewer.panel import ClientView
-from server.viewer.views import ViewRegistry
-from sim.floor import MAX_PATCH_CENTRE_M, Patch
+from snakecpg.server.live.commands import ChangeFloor
+from snakecpg.server.viewer.panel import ClientView
+from snakecpg.server.viewer.views import ViewRegistry
+from snakecpg.sim.floor import MAX_PATCH_CENTRE_M, Patch
 
 log = logging.getLogger("snakecpg.server")
 

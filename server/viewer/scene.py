@@ -3,7 +3,7 @@ target arrow and the head's trail, and their updates from the worker's frames.
 
 The live scene is shared by every browser (``server.viewer.scene``, replayed to late joiners). A browser
 that scrubs a run's timeline gets a second :class:`SnakeScene` built on its own ``client.scene``
-(same names, so its nodes shadow the shared ones for that browser only; :mod:`server.viewer.views`).
+(same names, so its nodes shadow the shared ones for that browser only; :mod:`snakecpg.server.viewer.views`).
 Its methods run in the worker thread.
 """
 
@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 import viser
 
-from server.live.frames import Frame
-from server.live.history import TrailBuffer
-from server.viewer.meshes import (
+from snakecpg.server.live.frames import Frame
+from snakecpg.server.live.history import TrailBuffer
+from snakecpg.server.viewer.meshes import (
     HEAD_RGB,
     LINK_RGB,
     TARGET_RGB,
@@ -31,7 +31,7 @@ from server.viewer.meshes import (
     wheel_mesh_tilts,
     yaw_wxyz,
 )
-from sim.model import SnakeModelConfig
+from snakecpg.sim.model import SnakeModelConfig
 
 GRID_SIZE_M = 8.0
 """Side of the floor grid square, which moves with the snake in whole sections."""

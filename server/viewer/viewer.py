@@ -1,13 +1,13 @@
 """The 3D view: a viser server showing the live run, as the worker's
-:class:`~server.live.publisher.Publisher`.
+:class:`~snakecpg.server.live.publisher.Publisher`.
 
-It wires :class:`~server.viewer.scene.SnakeScene` (the shared scene),
-:class:`~server.viewer.floor.FloorPatches` (the live floor's patches) and
-:class:`~server.viewer.panel.ViewPanel` (per-browser view options) to one viser server, and draws
-each scrubbing browser's own view of a run's timeline (:mod:`server.viewer.views`), that run's floor
+It wires :class:`~snakecpg.server.viewer.scene.SnakeScene` (the shared scene),
+:class:`~snakecpg.server.viewer.floor.FloorPatches` (the live floor's patches) and
+:class:`~snakecpg.server.viewer.panel.ViewPanel` (per-browser view options) to one viser server, and draws
+each scrubbing browser's own view of a run's timeline (:mod:`snakecpg.server.viewer.views`), that run's floor
 as it was at the time on show included, into that browser's scene. On a server without a token,
 :meth:`ViserViewer.place_by_click` lets a browser place patches by clicking the floor
-(:mod:`server.viewer.placing`). Every method but that one runs in the worker thread.
+(:mod:`snakecpg.server.viewer.placing`). Every method but that one runs in the worker thread.
 """
 
 from __future__ import annotations
@@ -21,19 +21,19 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from learning.config import RunConfig
-from learning.floor import floor_at
-from learning.pose_log import PoseLogError
-from server.live.commands import ChangeFloor
-from server.live.frames import Frame, make_frame
-from server.live.history import TrailBuffer
-from server.live.status import Status
-from server.store.poses import NoPoseLog, RunPoses, RunPosesCache
-from server.viewer.floor import LIVE_ROOT, FloorPatches
-from server.viewer.panel import ClientView, ViewPanel
-from server.viewer.placing import ClickPlacer
-from server.viewer.scene import SnakeScene
-from server.viewer.views import ViewRegistry
+from snakecpg.learning.config import RunConfig
+from snakecpg.learning.floor import floor_at
+from snakecpg.learning.pose_log import PoseLogError
+from snakecpg.server.live.commands import ChangeFloor
+from snakecpg.server.live.frames import Frame, make_frame
+from snakecpg.server.live.history import TrailBuffer
+from snakecpg.server.live.status import Status
+from snakecpg.server.store.poses import NoPoseLog, RunPoses, RunPosesCache
+from snakecpg.server.viewer.floor import LIVE_ROOT, FloorPatches
+from snakecpg.server.viewer.panel import ClientView, ViewPanel
+from snakecpg.server.viewer.placing import ClickPlacer
+from snakecpg.server.viewer.scene import SnakeScene
+from snakecpg.server.viewer.views import ViewRegistry
 
 log = logging.getLogger("snakecpg.server")
 
@@ -106,7 +106,7 @@ class ViserViewer:
     def place_by_click(self, submit: Callable[[ChangeFloor], Future]) -> None:
         """Let browsers that ask for it (``PUT /api/views/<key>/placing``) place patches by clicking the
         floor, sent through ``submit`` (the worker's). Only for a server without a token: viser has no
-        login (:mod:`server.viewer.placing`). Called once, before the worker starts."""
+        login (:mod:`snakecpg.server.viewer.placing`). Called once, before the worker starts."""
         self.placer = ClickPlacer(self.views, submit)
 
     # ------------------------------------------------------------------ timeline views

@@ -3,10 +3,10 @@
 A browser's viser view connects with a view key in its websocket path (``ws://host:port/view/<key>``;
 the page makes a random key per tab). ``PUT /api/views/<key>`` sets what that view shows (the live
 run, or run R at time t, paused or playing at x1 / x10), :class:`ViewRegistry` keeps it, and the
-viewer (:mod:`server.viewer.viewer`) draws it into that browser's scene only.
+viewer (:mod:`snakecpg.server.viewer.viewer`) draws it into that browser's scene only.
 
 ``PUT /api/views/<key>/placing`` sets the patch a click on the floor of that view places (its shape,
-size and friction; :mod:`server.viewer.placing`), kept here too.
+size and friction; :mod:`snakecpg.server.viewer.placing`), kept here too.
 """
 
 from __future__ import annotations
