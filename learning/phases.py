@@ -26,7 +26,9 @@ class PhaseStats:
         self.target_deg = target_deg
         self.window: collections.deque = collections.deque(maxlen=maxlen)
         self.end_s = start_s
-        self.final_weights = [0.0, 0.0, 0.0]
+        self.final_weights: list[float] | None = [0.0, 0.0, 0.0]
+        """The actor's weights after the phase's last step (None: the steps had none, a policy driven
+        through the environment)."""
         self._frozen: dict[str, Any] | None = None
 
     def freeze(self) -> None:
@@ -35,17 +37,27 @@ class PhaseStats:
         self.window = collections.deque(maxlen=1)
 
     def add(
-        self, t_s: float, abs_err_rad: float, along_m: float, reward: float, weights: Sequence[float]
+        self,
+        t_s: float,
+        abs_err_rad: float,
+        along_m: float,
+        reward: float,
+        weights: Sequence[float] | None = None,
     ) -> None:
-        """One control step: sim time, |s1|, the centroid's position along the target, reward, w."""
+        """One control step: sim time, |s1|, the centroid's position along the target, reward, and
+        the weights after it (None: set :attr:`final_weights` apart, as the plant does once the
+        step's learner has learned)."""
         self.window.append((t_s, abs_err_rad, along_m, reward))
         self.end_s = t_s
-        self.final_weights = [float(w) for w in weights]
+        if weights is not None:
+            self.final_weights = [float(w) for w in weights]
 
     def summary(self) -> dict[str, Any]:
         """The phase's row of summary.json; the statistics are None with fewer than two samples."""
         if self._frozen is not None:
-            return self._frozen
+            # The final weights may come after the phase ended (the environment's steps are logged
+            # at the next step, after the changes that ended the phase).
+            return {**self._frozen, "final_weights": self.final_weights}
         rows = np.array(self.window) if self.window else np.zeros((0, 4))
         out: dict[str, Any] = {
             "start_s": round(self.start_s, 6),

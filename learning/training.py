@@ -1,83 +1,37 @@
 """One training run: a continuing run of the learner with a friction schedule, stepped control
 interval by control interval.
 
-A :class:`Trainer` owns one coupled system, one learner and one seeded random generator. ``step()``
-advances one control interval (act, simulate, reward, learn, log). Headless training calls it in a
-loop (:func:`train`); the dashboard's worker thread calls it too, applying user interventions
-(friction changes) between steps. What a run writes is in :mod:`snakecpg.learning.run_folder`; its per-phase
-statistics in :mod:`snakecpg.learning.phases`. A grid of runs is an experiment
+A :class:`Trainer` is a :class:`~snakecpg.learning.plant.Plant` (the system, schedules, floor,
+features, reward, phase statistics and run folder) with one learner and one seeded random generator.
+``step()`` advances one control interval (act, simulate, reward, learn, log). Headless training calls
+it in a loop (:func:`train`); the dashboard's worker thread calls it too, applying user interventions
+(friction changes) between steps. The same plant driven by any policy is the Gymnasium environment
+(:mod:`snakecpg.learning.env`). What a run writes is in :mod:`snakecpg.learning.run_folder`; its
+per-phase statistics in :mod:`snakecpg.learning.phases`. A grid of runs is an experiment
 (:mod:`snakecpg.learning.experiments`).
 """
 
 from __future__ import annotations
 
-import logging
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from snakecpg.learning import features as feat
-from snakecpg.learning import phases
 from snakecpg.learning.agent import ActorCritic
-from snakecpg.learning.config import RunConfig, check_friction
-from snakecpg.learning.crossings import run_crossings
-from snakecpg.learning.floor import FLOOR_COLUMNS, FloorControl
-from snakecpg.learning.phases import PhaseStats
-from snakecpg.learning.run_folder import RunFolder, config_document, new_run_id, peak_rss_mb
+from snakecpg.learning.config import RunConfig
+from snakecpg.learning.plant import BodyPose, Plant, StepRecord
 from snakecpg.learning.states import RunState
-from snakecpg.sim.coupled import CoupledSystem, NumericalFault
+from snakecpg.sim.coupled import NumericalFault
 
-log = logging.getLogger("snakecpg")
-
-
-@dataclass
-class StepRecord:
-    """What one control step produced (one metrics.csv row)."""
-
-    t_s: float
-    friction: float
-    target_deg: float
-    head_xy: tuple[float, float]
-    centroid_xy: tuple[float, float]
-    heading_rad: float
-    features: np.ndarray
-    u_ln: float
-    u_rn: float
-    reward: float
-    td_error: float
-    value: float
-    weights: np.ndarray
-    head_friction: float | None = None
-    """The friction under the head's front tip (head_xy); None: the same as ``friction`` (a uniform
-    floor)."""
-
-    def row(self) -> list[float]:
-        """The values of :data:`~snakecpg.learning.run_folder.METRIC_COLUMNS`, in that order: t_s, friction,
-        target_deg, head x, y, centroid x, y, heading_rad, s1..s4, u_ln, u_rn, reward, td_error,
-        value, w1..w3."""
-        where = [self.t_s, self.friction, self.target_deg, *self.head_xy, *self.centroid_xy, self.heading_rad]
-        step = [self.u_ln, self.u_rn, self.reward, self.td_error, self.value]
-        return [*where, *self.features[:4], *step, *self.weights[:3]]
+__all__ = ["BodyPose", "StepRecord", "Trainer", "train"]  # the plant's two are importable from here too
 
 
-class BodyPose(NamedTuple):
-    """Where the robot is and what its CPG does, for drawing it (copies)."""
-
-    positions: np.ndarray
-    """World positions (n_links + 2 n_links, 3) m: the link bodies (each at its front joint), then the
-    wheels (left, right per link)."""
-    wxyzs: np.ndarray
-    """Orientations of the same bodies, quaternions w, x, y, z (n, 4)."""
-    motoneurons: np.ndarray
-    """MN outputs (n_segments, 2): column 0 left, column 1 right."""
-
-
-class Trainer:
-    """One training run. Not thread-safe: one thread calls every method."""
+class Trainer(Plant):
+    """One training run: the plant with the actor-critic (eqs. 2-12) choosing its drives. Not
+    thread-safe: one thread calls every method."""
 
     def __init__(
         self,
@@ -86,276 +40,45 @@ class Trainer:
         run_id: str | None = None,
         plots: bool = True,
     ) -> None:
-        self.cfg = cfg
-        self.run_id = run_id or new_run_id(cfg.seed)
         self.plots = plots
         self.rng = np.random.default_rng(cfg.seed)
-        self.system = CoupledSystem(cfg.system)
+        """The run's one seeded generator: the learner's exploration noise eq. (10)."""
+        super().__init__(cfg, runs_dir=runs_dir, run_id=run_id)
         self.agent = ActorCritic(cfg.learner, self.rng, dt_s=cfg.system.control_interval_s)
-        self.dt_s = cfg.system.control_interval_s
-        self.n_steps_total = int(round(cfg.duration_s / self.dt_s))
-        self.step_index = 0
-        self.state = RunState.RUNNING
-        self.failure: str | None = None
-        self.target_deg = cfg.target_heading_deg
-        self.system.reset(
-            heading_rad=math.radians(cfg.initial_heading),
-            target_heading_rad=math.radians(self.target_deg),
-        )
-        self.system.set_friction(cfg.friction_schedule[0][1])
-        self.floor = FloorControl(self.system, cfg.floor_patches)
-        """The floor's patches and the changes asked for (:mod:`snakecpg.learning.floor`)."""
-        self._pending_friction: list[tuple[float, str]] = []
-        self._schedule = sorted(
-            [(t, "friction", v) for t, v in cfg.friction_schedule[1:]]
-            + [(t, "target", v) for t, v in cfg.target_schedule],
-            key=lambda e: e[0],
-        )
-        self._schedule_pos = 0
-        self._window_len = int(round(phases.STATS_WINDOW_S / self.dt_s))
-        self.phases: list[PhaseStats] = [
-            PhaseStats(0.0, self.system.friction, self.target_deg, self._window_len)
-        ]
-        self._centroid_velocity = np.zeros(2)
-        self._features = self._observe()
-        self.last: StepRecord | None = None
-        self.wall_start = time.perf_counter()
-        self.wall_time_s = 0.0
-        self._closed = False
-        self.folder: RunFolder | None = None
-        if runs_dir is not None:
-            self.folder = RunFolder(Path(runs_dir), self.run_id, config_document(self.run_id, cfg))
-            if cfg.pose_log:
-                self.folder.open_pose_log(
-                    self.system.model.nq, cfg.system.cpg.n_segments, self.dt_s, cfg.pose_mn_every
-                )
-            self.log_event(
-                "run_started",
-                seed=self.cfg.seed,
-                friction=self.system.friction,
-                target_heading_deg=self.target_deg,
-                initial_heading_deg=self.cfg.initial_heading,
-            )
-
-    # ------------------------------------------------------------ files
-    @property
-    def run_dir(self) -> Path | None:
-        """The run folder, or None for a run that writes nothing."""
-        return self.folder.path if self.folder is not None else None
-
-    def flush(self) -> None:
-        """Write the metrics rows collected since the last flush."""
-        if self.folder is not None:
-            self.folder.flush()
-
-    def log_event(self, kind: str, **fields: Any) -> None:
-        """Append an event (with the current sim time) to events.jsonl and flush it."""
-        if self.folder is not None:
-            self.folder.event(self.sim_time_s, kind, **fields)
-
-    # ------------------------------------------------------------ what the run is doing
-    @property
-    def sim_time_s(self) -> float:
-        return self.step_index * self.dt_s
-
-    @property
-    def finished(self) -> bool:
-        """True once the run is no longer running (finished, failed, stopped or interrupted)."""
-        return self.state != RunState.RUNNING
-
-    @property
-    def friction(self) -> float:
-        """The wheel-floor friction coefficient now."""
-        return self.system.friction
 
     @property
     def weights(self) -> np.ndarray:
         """The actor's weights (w1, w2, w3) now (a copy)."""
         return self.agent.weights.copy()
 
-    def pose(self) -> BodyPose:
-        """The bodies' poses and the motoneuron outputs now."""
-        positions, wxyzs = self.system.body_poses()
-        return BodyPose(positions, wxyzs, self.system.motoneurons())
-
-    def motoneurons(self) -> np.ndarray:
-        """MN outputs now (n_segments, 2): column 0 left, column 1 right."""
-        return self.system.motoneurons()
-
-    # ------------------------------------------------------------ control
-    def request_friction(self, mu: float, source: str = "user") -> float:
-        """Ask for friction ``mu`` from the next control step on; return the sim time it applies at.
-        Raises :class:`~snakecpg.learning.config.ConfigError` (a ValueError) outside the accepted range."""
-        self._pending_friction.append((check_friction(mu), source))
-        return self.sim_time_s
-
-    def _start_phase(self) -> None:
-        self.phases[-1].freeze()
-        self.phases.append(
-            PhaseStats(self.sim_time_s, self.system.friction, self.target_deg, self._window_len)
-        )
-
-    def _apply_events(self) -> None:
-        changed = False
-        t = self.sim_time_s + 1e-9
-        while self._schedule_pos < len(self._schedule) and self._schedule[self._schedule_pos][0] <= t:
-            _, kind, value = self._schedule[self._schedule_pos]
-            self._schedule_pos += 1
-            if kind == "friction":
-                old = self.system.friction
-                self.system.set_friction(value)
-                self.log_event("friction_changed", friction=value, previous=old, source="schedule")
-            else:
-                old_t = self.target_deg
-                self.target_deg = float(value)
-                self.system.set_target_heading(math.radians(value))
-                self.log_event("target_changed", target_heading_deg=value, previous=old_t, source="schedule")
-            changed = True
-        for mu, source in self._pending_friction:
-            old = self.system.friction
-            self.system.set_friction(mu)
-            self.log_event("friction_changed", friction=mu, previous=old, source=source)
-            changed = True
-        self._pending_friction.clear()
-        self.floor.apply(self.log_event)
-        if changed:
-            # The features (s1 relative to the target) must see the new target too.
-            self._features = self._observe()
-            self._start_phase()
-
-    def _observe(self, previous_centroid: np.ndarray | None = None) -> np.ndarray:
-        """Features s1..s4 (eqs. 13-16) of the current state, and s5: the links' centroid velocity
-        along the target (m/s) over the interval that ended here (``previous_centroid`` is where the
-        centroid was at its start; without it the last velocity is kept, e.g. when only the target
-        changed). s5 is for the critic's speed basis (``learner.critic.speed_centres``). Also keeps
-        the link positions and the body heading they came from, so a step reads the bodies once."""
-        s = self.system
-        self._links = s.link_positions()
-        self._centroid = self._links.sum(axis=0) / len(self._links)  # mean(axis=0), bit for bit
-        if previous_centroid is not None:
-            self._centroid_velocity = (self._centroid - previous_centroid) / self.dt_s
-        self._heading = feat.body_heading(self._links)
-        s3, s4 = feat.motoneuron_sums(s.motoneurons())
-        target = s.target_heading_rad
-        return np.array(
-            [
-                feat.heading_error(self._heading, target),  # s1, eq. (13)
-                feat.curvature(s.joint_angles()),
-                s3,
-                s4,
-                self._centroid_velocity[0] * math.cos(target) + self._centroid_velocity[1] * math.sin(target),
-            ]
-        )
-
     def step(self) -> StepRecord:
         """Advance one control interval: act, simulate, reward eq. (9), learn eqs. (2)-(8), log."""
         if self.state != RunState.RUNNING:
             raise RuntimeError(f"run is {self.state}")
-        self._apply_events()
+        self.apply_events()
         agent = self.agent
-        try:
-            u_l, u_r = agent.act(self._features)
-            previous_centroid = self._centroid
-            result = self.system.advance(u_l, u_r)
-            learner = self.cfg.learner
-            r = feat.interval_reward(result, learner.torque_cost, learner.reward_off_target_speed)
-            next_features = self._observe(previous_centroid)
-            value = agent.value
-            actor_active = self.sim_time_s >= self.cfg.learner.actor_warmup_s
-            delta = agent.learn(r, next_features, actor_active=actor_active)
-            if not (
-                math.isfinite(delta) and np.isfinite(agent.weights).all() and np.isfinite(next_features).all()
-            ):
-                raise NumericalFault(f"non-finite learner state at t = {self.sim_time_s + self.dt_s:.3f} s")
-        except NumericalFault as exc:
-            self.fail(str(exc))
-            raise
-        self.step_index += 1
-        self._features = next_features
-        s = self.system
-        centroid = self._centroid
-        head_xy = (float(s.data.qpos[0]), float(s.data.qpos[1]))
-        rec = StepRecord(
-            t_s=self.sim_time_s,
-            friction=s.friction,
-            target_deg=self.target_deg,
-            head_xy=head_xy,
-            centroid_xy=(float(centroid[0]), float(centroid[1])),
-            heading_rad=self._heading,
-            features=next_features,
-            u_ln=u_l,
-            u_rn=u_r,
-            reward=r,
-            td_error=delta,
-            value=value,
-            weights=agent.weights.copy(),
-            head_friction=s.ground.friction_under(*head_xy) if s.ground.patches else None,
-        )
-        self.last = rec
-        tr = math.radians(self.target_deg)
-        along = centroid[0] * math.cos(tr) + centroid[1] * math.sin(tr)
-        self.phases[-1].add(rec.t_s, abs(next_features[0]), along, r, agent.weights)
-        folder = self.folder
-        if folder is not None:
-            if self.step_index % self.cfg.log_every == 0:
-                folder.add_row(rec.row(), flush=False)
-                if self.floor.ever_patched:
-                    folder.add_floor_row(FLOOR_COLUMNS, self.floor.row(rec.t_s, head_xy))
-            pose = folder.pose
-            if pose is not None:
-                mn = s.motoneurons() if pose.wants_motoneurons(self.step_index) else None
-                folder.add_pose(rec.t_s, s.data.qpos, mn)
-            folder.maybe_flush()  # the step's row and pose record in the same flush
-        if self.step_index >= self.n_steps_total:
-            self.state = RunState.FINISHED
+        u_l, u_r = agent.act(self._features)
+        value = agent.value
+        actor_active = self.sim_time_s >= self.cfg.learner.actor_warmup_s
+        rec = self.advance(u_l, u_r)  # a NumericalFault has failed the run
+        delta = agent.learn(rec.reward, rec.features, actor_active=actor_active)
+        if not (math.isfinite(delta) and np.isfinite(agent.weights).all()):
+            self.fail(f"non-finite learner state at t = {rec.t_s:.3f} s")
+            raise NumericalFault(self.failure)
+        rec.td_error, rec.value, rec.weights = delta, value, agent.weights.copy()
+        self.finish_step(rec)
+        self.log_row(rec)
         return rec
-
-    def fail(self, reason: str) -> None:
-        """Mark the run failed; the reason goes to events.jsonl and summary.json. Never raises: a run
-        that cannot even log its failure (a full disk) is still marked failed."""
-        self.state = RunState.FAILED
-        self.failure = reason
-        try:
-            self.log_event("run_failed", reason=reason)
-        except (OSError, ValueError):
-            log.exception("run %s: could not log its failure", self.run_id)
-
-    # ------------------------------------------------------------ ending
-    def summary(self) -> dict[str, Any]:
-        """The run's summary (also written to summary.json by :meth:`close`)."""
-        wall = self.wall_time_s or (time.perf_counter() - self.wall_start)
-        return {
-            "run_id": self.run_id,
-            "seed": self.cfg.seed,
-            "state": self.state,
-            "failure": self.failure,
-            "sim_time_s": round(self.sim_time_s, 6),
-            "wall_time_s": wall,
-            "real_time_factor": self.sim_time_s / wall if wall > 0 else None,
-            "peak_rss_mb": peak_rss_mb(),
-            "phases": [p.summary() for p in self.phases if p.end_s > p.start_s],
-        }
 
     def close(self, state: RunState | str | None = None) -> dict[str, Any]:
         """Finish the run's files: flush logs, write summary.json and the plots. A run still running
         ends in ``state`` (e.g. stopped). Idempotent."""
-        if self._closed:
-            return self.summary()
-        self._closed = True
-        self.wall_time_s = time.perf_counter() - self.wall_start
-        if state is not None and self.state == RunState.RUNNING:
-            self.state = RunState(state)
-        summary = self.summary()
-        if self.folder is not None:
-            if self.floor.ever_patched:  # what each crossing did (learning/crossings.py)
-                self.folder.flush()
-                summary["floor_crossings"] = run_crossings(self.folder.path)
-            self.log_event("run_ended", state=self.state, sim_time_s=summary["sim_time_s"])
-            self.folder.close(summary)
-            if self.plots:
-                from snakecpg.learning.plots import write_plots
+        closing = not self._closed
+        summary = super().close(state)
+        if closing and self.folder is not None and self.plots:
+            from snakecpg.learning.plots import write_plots
 
-                write_plots(self.folder.path)
+            write_plots(self.folder.path)
         return summary
 
 

@@ -17,11 +17,26 @@ the package's path, so the same names resolve to that checkout's folders.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 __version__ = "0.1.0"
+ENV_ID = "snakecpg/CPGSnake-v0"
+"""The Gymnasium environment's id (:class:`snakecpg.learning.env.CPGSnakeEnv`)."""
 
 _CHECKOUT = Path(__file__).resolve().parent.parent
 if (_CHECKOUT / "pyproject.toml").is_file() and (_CHECKOUT / "sim" / "__init__.py").is_file():
     # A source checkout: snakecpg.sim is <checkout>/sim (an installed wheel has snakecpg/sim itself).
     __path__.append(str(_CHECKOUT))  # noqa: F821 - the package's own __path__
+
+
+def register_env() -> None:
+    """Register :data:`ENV_ID` with gymnasium (once), without importing the environment's module."""
+    import gymnasium
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="snakecpg.learning.env:CPGSnakeEnv")
+
+
+if "gymnasium" in sys.modules:  # gymnasium first, then snakecpg: gymnasium.make(ENV_ID) works
+    register_env()

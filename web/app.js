@@ -296,7 +296,14 @@ async function refreshRuns() {
     cell(tr, pick);
     const id = document.createElement("code");
     id.textContent = r.run_id;
-    cell(tr, id);
+    const idCell = cell(tr, id);
+    if (r.driver) {  // a run driven through the Gymnasium environment (config.json's driver)
+      const by = document.createElement("small");
+      by.className = "driver";
+      by.textContent = " driven by " + r.driver;
+      by.title = "the drives came from this policy, through the Gymnasium environment (docs/gym.md)";
+      idCell.appendChild(by);
+    }
     cell(tr, r.started_utc ? r.started_utc.replace("T", " ").replace("+00:00", "") : "—");
     const badge = document.createElement("span");
     badge.className = "badge badge-" + r.state;

@@ -51,6 +51,11 @@ class RunRow(BaseModel):
     started_utc: str | None
     seed: int | None
     duration_s: float | None
+    driver: str | None = Field(
+        default=None,
+        description="who chose the drives, for a run driven through the Gymnasium environment (its "
+        "config.json's driver); null: the project's own learner",
+    )
     state: RunState | None = Field(description='"interrupted": no summary.json and not the live run')
     sim_time_s: float | None
     failure: str | None

@@ -111,6 +111,7 @@ def describe_run(path: Path, current: Status | None = None) -> dict[str, Any]:
         "started_utc": doc.get("started_utc"),
         "seed": doc.get("seed"),
         "duration_s": config.get("duration_s"),
+        "driver": doc.get("driver") if isinstance(doc.get("driver"), str) else None,
         "state": None,
         "sim_time_s": None,
         "failure": None,
