@@ -8,12 +8,14 @@ command.
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from snakecpg.learning.config import ConfigError
 from snakecpg.server.cli.commands import (  # noqa: F401 - the names this module had before it was a package
     _alias_run,
     _progress_bar,
+    cmd_baseline,
     cmd_bench,
     cmd_experiment_list,
     cmd_experiment_report,
@@ -43,8 +45,12 @@ from snakecpg.server.cli.parser import add_engine_flags, make_parser  # noqa: F4
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``snakecpg`` with ``argv`` (default: the command line); the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = make_parser()
-    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    if argv[:1] == ["baseline"]:  # its own parser takes every argument, --help included
+        args = argparse.Namespace(func=cmd_baseline, args=argv[1:])
+    else:
+        args = parser.parse_args(join_negative_values(argv))
     try:
         return args.func(args)
     except ConfigError as exc:

@@ -266,6 +266,12 @@ def _run_folders(paths: list[str]) -> list[str]:
     return out
 
 
+def cmd_baseline(args: argparse.Namespace) -> int:
+    from snakecpg.learning.baseline import main as baseline_main
+
+    return baseline_main(args.args, prog="snakecpg baseline")
+
+
 def cmd_gait(args: argparse.Namespace) -> int:
     from snakecpg.learning.gait import (
         format_gait,

@@ -7,6 +7,7 @@ import argparse
 from snakecpg.learning.gait import SCAN_COMMON, SCAN_DIFFERENCES, SCAN_FRICTIONS
 from snakecpg.learning.landscape import DEFAULT_POINTS, DEFAULT_SECONDS, DEFAULT_SETTLE_S
 from snakecpg.server.cli.commands import (
+    cmd_baseline,
     cmd_bench,
     cmd_experiment_list,
     cmd_experiment_report,
@@ -231,6 +232,14 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help='one JSON object {"landscapes": [...]}')
     add_config_flags(p)
     p.set_defaults(func=cmd_landscape)
+
+    p = sub.add_parser(
+        "baseline",
+        help="PPO (stable-baselines3) beside the two learners on the paper's task: run, report",
+        add_help=False,
+    )
+    p.add_argument("args", nargs=argparse.REMAINDER, help="run --out DIR [...] | report DIR (see --help)")
+    p.set_defaults(func=cmd_baseline)
 
     p = sub.add_parser("serve", help="the live dashboard (FastAPI + viser) with a training run")
     p.add_argument(
