@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -196,3 +197,33 @@ def test_an_episodes_run_folder_is_listed_and_scrubbed_by_the_server(tmp_path):
         summary = client.get(f"/api/runs/{run_id}/summary.json").json()
         assert summary["state"] == "finished" and summary["phases"][0]["final_weights"] is None
         assert client.get(f"/api/runs/{run_id}/bundle.zip").status_code == 200
+
+
+def test_a_live_view_draws_each_step_of_an_episode_on_its_own_viser_server():
+    from snakecpg.server.tools.served import free_port
+    from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer, is_link_pose
+    from snakecpg.server.viewer.watch import LiveView
+
+    port = free_port()
+    with pytest.raises(ValueError, match="speed"):
+        LiveView(CPGSnakeEnv(SHORT), port=port, speed=0.0)
+    env = LiveView(gym.make(snakecpg.ENV_ID, config=SHORT), port=port, speed=20.0)
+    try:
+        with ReceiveOnlyViewer(port, keep=True) as probe:
+            env.reset(seed=1)
+            env.unwrapped.change_floor("add", "disc x=0.5 y=0 r=0.5 mu=0.2")
+            start = time.perf_counter()
+            for _ in range(10):
+                env.step(np.array([0.6, 0.6]))
+            paced_s = time.perf_counter() - start
+            deadline = time.monotonic() + 5.0
+            while sum(is_link_pose(m) for m in probe.messages()) < 2 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            messages = probe.messages()
+    finally:
+        env.close()
+    # 11 poses drawn (the reset's and 10 steps'); viser merges updates of a node that come faster than
+    # it sends, so the viewer gets at least two of them.
+    assert env.frames == 11 and sum(is_link_pose(m) for m in messages) >= 2
+    assert any("/floor" in str(m.get("name", "")) for m in messages)  # the patch was drawn
+    assert paced_s >= 10 * 0.1 / 20.0 * 0.9  # 1 sim s at x20: at least 0.05 s of wall time
