@@ -8,10 +8,12 @@ start), each writing a run folder in ``DIR/runs``:
 * ``ppo``: PPO through :class:`~snakecpg.learning.env.CPGSnakeEnv` (observation s1..s4, reward
   eq. (9), the drives as its action), learning during the one 3000 s episode, as the paper's learner
   does. stable-baselines3's defaults (MlpPolicy, lr 3e-4, 10 epochs, batch 64, gamma 0.99, GAE 0.95,
-  clip 0.2), with two choices that are not tuning: ``n_steps`` 2000 (default 2048) so the run's 30000
-  steps are 15 whole rollouts, and VecNormalize on observations and rewards (the s3, s4 sums are
-  tens, the reward about 1; the RL Zoo's setting for MuJoCo tasks). Seeded with the run's seed;
-  one torch thread (a pool job per core).
+  clip 0.2, initial action std 1), with three choices that are not tuning: the action space
+  rescaled to [-1, 1] (stable-baselines3's own advice: its Gaussian starts with std 1, which on the
+  drives' [0.2, 0.9] would clip nearly every draw to a bound), VecNormalize on observations and
+  rewards (the s3, s4 sums are tens, the reward about 1; the RL Zoo's setting for MuJoCo tasks), and
+  ``n_steps`` 2000 (default 2048) so the run's 30000 steps are 15 whole rollouts. Seeded with the
+  run's seed; one torch thread (a pool job per core).
 * ``paired``: the project's learner (the default config, ``learner.drive_rule = "paired"``).
 * ``paper``: the paper's learner (``drive_rule = "paper"``: w3 by eq. (8)).
 
@@ -95,7 +97,7 @@ def train_ppo(cfg: RunConfig, runs_dir: Path) -> Path:
             self.first_run = self.first_run or self.unwrapped.plant.run_dir
             return reply
 
-    logged = OneLoggedEpisode(env)
+    logged = OneLoggedEpisode(gym.wrappers.RescaleAction(env, -1.0, 1.0))
     vec = VecNormalize(DummyVecEnv([lambda: logged]), norm_obs=True, norm_reward=True)
     vec.seed(cfg.seed)
     steps = int(round(cfg.duration_s / cfg.system.control_interval_s))

@@ -64,6 +64,9 @@ class Run:
         self.config: RunConfig = from_record(doc["config"])
         """The config the run had (a field it predates takes the value it had then)."""
         self.versions: dict[str, str] = doc.get("versions", {})
+        self.driver: str | None = doc.get("driver")
+        """Who chose the drives of a run driven through the Gymnasium environment (e.g. "PPO (...)");
+        None for the project's own learner (docs/gym.md)."""
 
     def __repr__(self) -> str:
         return f"Run({self.run_id!r}, {len(self.metrics['t_s'])} rows)"

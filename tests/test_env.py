@@ -82,7 +82,7 @@ def test_the_papers_learner_through_the_environment_writes_snakecpg_trains_files
     cli_summary = json.loads((cli_run / "summary.json").read_text())
     assert summary["phases"] == cli_summary["phases"]  # three phases: friction, then target
     assert len(summary["phases"]) == 3 and summary["floor_crossings"] == cli_summary["floor_crossings"]
-    assert json.loads((env_run / "config.json").read_text())["driver"] == "paper learner"
+    assert open_run(env_run).driver == "paper learner" and open_run(cli_run).driver is None
 
 
 def test_a_vector_of_environments_steps_each_like_one_alone():
