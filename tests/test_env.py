@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 import time
 
 import gymnasium as gym
@@ -36,6 +38,18 @@ def test_the_registered_environment_passes_gymnasiums_checker():
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert math.isfinite(reward) and not terminated and not truncated and info["t_s"] == pytest.approx(0.1)
     env.close()
+
+
+def test_importing_gymnasium_then_snakecpg_registers_the_environment_in_a_fresh_interpreter():
+    # What docs/gym.md's first example relies on, without this session's earlier imports.
+    script = (
+        "import sys, gymnasium as gym, snakecpg\n"
+        "assert 'snakecpg.learning.env' not in sys.modules  # registered by name, not imported\n"
+        "env = gym.make('snakecpg/CPGSnake-v0', config={'duration_s': 1.0, 'pose_log': False})\n"
+        "print(env.reset(seed=0)[0].shape)"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "(4,)", out.stderr
 
 
 def test_the_module_form_of_the_id_imports_the_package_itself():
