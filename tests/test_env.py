@@ -40,6 +40,7 @@ def test_the_registered_environment_passes_gymnasiums_checker():
     env.close()
 
 
+@pytest.mark.slow  # a fresh interpreter (3 s)
 def test_importing_gymnasium_then_snakecpg_registers_the_environment_in_a_fresh_interpreter():
     # What docs/gym.md's first example relies on, without this session's earlier imports.
     script = (
@@ -76,7 +77,8 @@ PROOF_FLAGS = [
 ]
 
 
-@pytest.mark.parametrize("log_every", [1, 3])
+# One row a step in the fast suite; one every third with the slow tests (make test-slow).
+@pytest.mark.parametrize("log_every", [1, pytest.param(3, marks=pytest.mark.slow)])
 def test_the_papers_learner_through_the_environment_writes_snakecpg_trains_files(tmp_path, log_every):
     flags = [*PROOF_FLAGS, "--log-every", str(log_every)]
     assert snakecpg_main(["train", *flags, "--runs-dir", str(tmp_path / "cli"), "--quiet", "--no-plots"]) == 0
