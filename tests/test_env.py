@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -243,3 +245,14 @@ def test_a_live_view_draws_each_step_of_an_episode_on_its_own_viser_server():
     assert env.frames == 11 and sum(is_link_pose(m) for m in messages) >= 2
     assert any("/floor" in str(m.get("name", "")) for m in messages)  # the patch was drawn
     assert paced_s >= 10 * 0.1 / 20.0 * 0.9  # 1 sim s at x20: at least 0.05 s of wall time
+
+
+@pytest.mark.parametrize("page", ["docs/gym.md", "README.md"])
+def test_the_docs_first_environment_example_runs_as_written(page, tmp_path, monkeypatch):
+    text = (Path(__file__).resolve().parent.parent / page).read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "CPGSnake-v0" in b)
+    monkeypatch.chdir(tmp_path)  # the README's example logs to ./runs
+    scope: dict = {}
+    exec(compile(block, page, "exec"), scope)
+    info = scope["info"]
+    assert info["t_s"] > 0 and info["friction"] == 0.3 and math.isfinite(scope["reward"])
