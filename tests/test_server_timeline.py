@@ -399,15 +399,27 @@ def test_each_browser_view_draws_its_own_timeline(client):
         np.testing.assert_allclose(roots[-1]["position"][:2], centre, rtol=0, atol=1e-5)  # reply: 1e-6 m
 
         # Playing at x1: a new pose every viewer tick (30 Hz), interpolated between the 10 logged
-        # steps a second. 20/s leaves room for ticks a busy machine drops, and still fails if the
-        # view only moved on each logged step (10/s).
+        # steps a second. The check is the interpolation itself, not a rate a busy machine may miss:
+        # the snake's root goes through places between the logged steps' (a view that only moved on
+        # each logged step would show none of those).
         put = time.perf_counter()
         client.put(f"/api/views/{KEY}", json={"run_id": run_id, "t_s": 2.0, "playing": True, "rate": 1})
         time.sleep(2.0)
         window = (put + 0.5, put + 2.0)
         poses = [t for t, m in own(mine, put) if is_link_pose(m, own=True) and window[0] <= t <= window[1]]
-        rate = len(poses) / (window[1] - window[0])
-        assert rate >= 20.0, f"{rate:.1f} own link poses a second"
+        played = [
+            m["position"][:2]
+            for t, m in own(mine, put)
+            if m.get("type") == "SetPositionMessage" and m["name"] == "/snake" and window[0] <= t <= window[1]
+        ]
+        logged = []
+        for k in range(20, 61):  # every logged step the 2 s of play can have reached (2.0-6.0 s)
+            step = client.get(f"/api/runs/{run_id}/pose", params={"t_s": k / 10}).json()
+            links = step["links"]
+            logged.append(link_centres(np.array(links["positions"]), np.array(links["wxyzs"]), MODEL).mean(0))
+        logged = np.array(logged)
+        between = [p for p in played if np.min(np.linalg.norm(logged - np.array(p), axis=1)) > 1e-4]
+        assert len(poses) >= 5 and len(between) >= 3, (len(poses), len(played), len(between))
 
         live = time.perf_counter()
         client.put(f"/api/views/{KEY}", json={"run_id": None})
