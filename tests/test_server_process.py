@@ -23,6 +23,7 @@ from snakecpg.server.tools.served import (
 )
 
 
+@pytest.mark.slow  # two served processes (10 s; the fast set SIGKILLs one in test_server_crash)
 def test_serve_sigint_closes_the_run_and_a_restart_lists_and_serves_it(tmp_path, serve):
     proc, base = serve(tmp_path)
     try:
