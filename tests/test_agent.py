@@ -485,7 +485,7 @@ def test_a_critic_with_the_speed_basis_tells_fast_from_slow_states():
         cfg = LearnerConfig(actor_lr=0.0, actor_bias_lr=0.0, critic=CriticConfig(speed_centres=speed_centres))
         agent = ActorCritic(cfg, np.random.default_rng(0))
         out = {}
-        for _ in range(150):  # 6300 steps
+        for _ in range(150):  # 6000 learning steps
             for s, r in ((slow, -0.1), (fast, 0.3)):
                 for _ in range(20):
                     agent.act(s)
@@ -495,9 +495,10 @@ def test_a_critic_with_the_speed_basis_tells_fast_from_slow_states():
         return out
 
     on, off = values(7), values(0)
-    # Held apart, the two values would differ by 0.4 / (1 - gamma) = 80 (gamma 0.995); after 6300 steps
-    # the speed basis has them 28 apart (measured; 46 after 12,600, so still growing), the paper's
-    # critic 0.67: one value for both, drifting between them.
+    # Each state is learned only with itself as the successor, so the fixed points are r / (1 - gamma):
+    # -20 and 60 at gamma 0.995, 80 apart. After 6000 learning steps the speed basis has them 28 apart
+    # (measured; 46 after 12,000, 77 after 48,000), the paper's critic 0.67: one value for both,
+    # drifting between them.
     assert on[0.3] - on[-0.1] > 15.0
     assert abs(off[0.3] - off[-0.1]) < 2.0
 

@@ -1,6 +1,6 @@
-"""`snakecpg serve` as a real uvicorn process: health, status, clean SIGINT / SIGTERM, restart; and,
-in this process, what it refuses before anything starts (a public host without a token, a taken
-port)."""
+"""`snakecpg serve` as a real uvicorn process: health, status, clean SIGINT / SIGTERM, restart, the
+token and the loopback bind (slow: make test-slow); and, in this process, what it refuses before
+anything starts (a public host without a token, a taken port)."""
 
 import csv
 import http.client
