@@ -9,6 +9,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from snakecpg.learning.learner.actor_critic import (
+    DRIVE_CEILING,
     ActorCritic,
     CriticConfig,
     GaussianGridBasis,
@@ -87,11 +88,15 @@ def test_actor_eligibility_is_the_log_likelihood_gradient(weights, s1_deg, seed)
 def test_saturated_policy_still_learns():
     """With the mean far outside the band the noise still reaches the CPG, and the eligibility is
     not zero (a straight-through gradient): a wrong-sign policy can be unlearned."""
-    agent = ActorCritic(LearnerConfig(), np.random.default_rng(0))
+    cfg = LearnerConfig()
+    agent = ActorCritic(cfg, np.random.default_rng(0))
     agent.weights[:] = (0.05, -0.05, 0.0)
     s = np.array([math.radians(170.0), 1.0, 10.0, 10.0])
     u_l, u_r = agent.act(s)
-    assert u_l - u_r == pytest.approx(0.3 + agent._noise[0] - agent._noise[1])
+    # The mean drives at the band's two ends, the noise on top, inside the noisy drive's clip (the
+    # default band's top is the clip's, where the noise is cut off above).
+    assert u_r == pytest.approx(cfg.drive_min + agent._noise[1])
+    assert u_l == pytest.approx(min(cfg.drive_max + agent._noise[0], DRIVE_CEILING))
     agent.learn(0.0, s)
     assert np.all(agent.actor_trace[:2] != 0)
 
@@ -252,9 +257,11 @@ def test_w3s_own_baseline_changes_only_w3_and_none_for_both_is_the_papers_rule_b
 
 def _w3_path(projection: bool, w3_start: float, reward_sign: float, n: int = 5000) -> np.ndarray:
     """w3 over n steps from ``w3_start``, with a reward that pays a lower (reward_sign -1) or a
-    higher (+1) common drive at once, and the critic off."""
+    higher (+1) common drive at once, and the critic off; the band [0.35, 0.65] (the ideal plant's),
+    whose edges the noisy drive reaches unclipped."""
     cfg = LearnerConfig(
         drive_rule="paper",  # eq. (8) for w3
+        drive_max=0.65,
         critic_lr=0.0,
         actor_lr=0.0,
         actor_bias_lr=3e-5,
@@ -278,7 +285,7 @@ def test_w3_is_projected_onto_the_band_and_comes_back_from_its_edge():
     """With the projection (opt-in) w3 never leaves [drive_min, drive_max] - drive_offset, pushed
     outward it sits at the edge, and when the floor then pays a lower drive it comes back down; the
     exact zero gradient (False, the default) leaves a w3 past the edge there for good."""
-    cfg = LearnerConfig(drive_rule="paper")
+    cfg = LearnerConfig(drive_rule="paper", drive_max=0.65)  # _w3_path's band
     lo, hi = cfg.drive_min - cfg.drive_offset, cfg.drive_max - cfg.drive_offset
     up = _w3_path(True, 0.0, +1.0)
     assert up.max() <= hi and up.min() >= lo
@@ -533,8 +540,9 @@ def test_paired_drive_climbs_to_an_inside_optimum_and_to_the_bands_edge():
     assert pd.pairs == 20 and w3 == pytest.approx(0.06, abs=0.02)
     w3, _ = _paired_climb(peak=-0.08, steps=6000, w3=0.1)
     assert w3 == pytest.approx(-0.08, abs=0.02)
-    w3, _ = _paired_climb(peak=0.5, steps=6000)  # beyond the band: w3 ends at its top, not past it
-    assert w3 == pytest.approx(0.15, abs=1e-12)
+    cfg = LearnerConfig()
+    w3, _ = _paired_climb(peak=0.6, steps=6000)  # beyond the band: w3 ends at its top, not past it
+    assert w3 == pytest.approx(cfg.drive_max - cfg.drive_offset, abs=1e-12)
 
 
 def test_paired_drive_is_not_fooled_by_a_reward_that_drifts():

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from snakecpg.learning.studies.landscape import best_w3_at
+from snakecpg.learning.studies.tables import best_w3_at
 from snakecpg.server.tools.served import post, start_server, status, stop_server, wait_status
 
 pytestmark = pytest.mark.browser  # make test-slow (CI's second step)
@@ -130,7 +130,7 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     page.wait_for_function("() => document.getElementById('friction-value').value === '0.35'")
 
     # The Weights plot draws the best w3 for the run's friction now (the shipped table's, dotted).
-    best = 1e3 * float(best_w3_at([0.35])[0])
+    best = 1e3 * float(best_w3_at([0.35], "faithful")[0])  # the default plant's table
     page.wait_for_function(
         "(b) => { const d = state.plots.weights.data; const n = d[0].length - 1;"
         " return d[4][n] === 0.35 && Math.abs(d[5][n] - b) < 0.2; }",

@@ -152,20 +152,40 @@ def test_timestep_matches_a_fine_reference(wheels):
 
 
 @pytest.mark.parametrize("native", [True, False], ids=["native-loop", "python-loop"])
-@pytest.mark.parametrize("bad_gain", [float("nan"), 1e6, 1e12])
-def test_numerical_faults_are_detected_within_one_control_step(bad_gain, native):
+@pytest.mark.parametrize(
+    "bad_gain, motor", [(float("nan"), "dc"), (float("nan"), "ideal"), (1e6, "ideal"), (1e12, "ideal")]
+)
+def test_numerical_faults_are_detected_within_one_control_step(bad_gain, motor, native):
     """A NaN torque, a diverging state (MuJoCo would reset it) or an absurd torque (MuJoCo would
     zero it) all raise NumericalFault in the control step where they happen, whichever loop steps
-    the interval."""
+    the interval. (A DC motor cannot deliver an absurd torque: the next test.)"""
     from snakecpg.sim.coupled import NumericalFault
 
-    s = CoupledSystem()
+    s = CoupledSystem(CoupledConfig(motor=MotorConfig(kind=motor)))
     s.native_loop = native
     for _ in range(5):
         s.advance(0.5, 0.5)
     s._gains[0] = bad_gain  # fault injection: the muscle law's K_m
     with pytest.raises(NumericalFault):
         s.advance(0.5, 0.5)
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["native-loop", "python-loop"])
+def test_a_dc_motor_delivers_at_most_its_line_whatever_it_is_asked(native):
+    """An absurd eq. (1) torque (K_m 1e6) is asked of a DC motor: it delivers what its torque-speed
+    line allows, the state stays finite, and the interval reports the motor saturated."""
+    s = CoupledSystem()
+    s.native_loop = native
+    for _ in range(5):
+        s.advance(0.5, 0.5)
+    s._gains[0] = 1e6
+    result = s.advance(0.5, 0.5)
+    speed = np.abs(s.data.qvel[s.joint_dadr])
+    assert np.isfinite(s.data.qpos).all() and result.motor_saturated > 0.5
+    assert np.abs(s.torque).max() > 1e4  # what eq. (1) asked for
+    # On the line |tau| <= stall (1 + |w| / w_0), plus the joint's damping K_d |w|: with the speeds of
+    # this crawl (under 10 rad/s) at most 1.4 x 2.7 + 0.32 x 10 = 7 N m.
+    assert speed.max() < 10.0 and np.abs(s.delivered).max() < 7.0
 
 
 def test_reward_velocity_is_the_head_links_centre():
@@ -266,7 +286,7 @@ def test_the_kernels_arguments_are_the_systems_own_arrays():
     """advance() hands the compiled step one KernelArgs built at construction: its arrays are the
     system's (a write into system._gains, as the fault tests do, reaches eq. (1)); a new target
     heading replaces only the target's cos and sin, and reset keeps every array."""
-    s = CoupledSystem()
+    s = CoupledSystem(CoupledConfig(motor=MotorConfig(kind="ideal")))  # ctrl is eq. (1)'s torque
     args = s._kernel_args
     assert args.gains is s._gains and args.torque is s.torque and args.cpg_state is s.cpg_state
     assert np.shares_memory(args.qpos, s.data.qpos) and np.shares_memory(args.ctrl, s.data.ctrl)

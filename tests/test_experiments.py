@@ -466,15 +466,17 @@ def test_a_field_added_at_its_inert_value_keeps_the_digest_and_set_otherwise_cha
     """The critic's speed basis, w3's own trace decay and delta baseline and the steering gain's
     bound came after experiment folders existed: at their inert values they are left out of the
     digest, so a folder made before them still resumes; set, they make another experiment."""
+    from snakecpg.learning.config.presets import with_plant
     from snakecpg.learning.config.records import identity_dict
 
-    doc = identity_dict(RunConfig())
+    ideal = with_plant(RunConfig(), "ideal")
+    doc = identity_dict(ideal)
     assert (
         "speed_centres" not in doc["learner"]["critic"] and "speed_range_mps" not in doc["learner"]["critic"]
     )
     # A floor without patches (floor_patches, added later) is left out as well, and so are the ideal
     # plant's motors (system.motor) and lossless wheels (system.model.wheel_rolling_resistance).
-    before = {k: v for k, v in to_dict(RunConfig()).items() if k not in ("learner", "floor_patches")}
+    before = {k: v for k, v in to_dict(ideal).items() if k not in ("learner", "floor_patches")}
     del before["system"]["motor"], before["system"]["model"]["wheel_rolling_resistance"]
     assert {k: v for k, v in doc.items() if k != "learner"} == before
     grid = find_experiment("aligned-hold")
@@ -815,11 +817,13 @@ def test_a_failing_run_is_marked_failed_and_the_others_go_on(tmp_path, without_r
     fault; experiment.json and the report say failed with the reason, the other runs finish, and
     resuming keeps the failed run (it is not retried)."""
     # K_m = 1e12 (the muscle law's gain, eq. (1); any non-negative finite number passes the config)
-    # makes the first control step's torques exceed MuJoCo's 1e10 bound on controls: MuJoCo flags a
-    # bad control and the run fails in its first 0.1 s, deterministically.
+    # makes the first control step's torques exceed MuJoCo's 1e10 bound on controls: with ideal motors
+    # (a DC motor would deliver only its line) MuJoCo flags a bad control and the run fails in its
+    # first 0.1 s, deterministically.
     experiment_file = tmp_path / "faulty.toml"
     experiment_file.write_text(
-        'name = "faulty"\n[base]\nduration_s = 2.0\n[grid]\n"system.muscle.k_m" = [1.6, 1e12, 0.8]\n'
+        'name = "faulty"\n[base]\nduration_s = 2.0\n[base.system.motor]\nkind = "ideal"\n'
+        '[grid]\n"system.muscle.k_m" = [1.6, 1e12, 0.8]\n'
     )
     experiment = load_experiment(experiment_file)
     folder = tmp_path / "faulty"

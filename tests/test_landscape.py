@@ -26,9 +26,14 @@ def test_the_grid_spans_the_whole_drive_band_ends_included():
 
 
 def test_at_friction_1_the_top_of_the_band_pays_and_regret_is_measured_against_it():
-    # Measured closed loop (docs/results.md): at friction 1 the reward rises with w3 to the band's top
-    # (+0.92 at +0.15 against +0.68 at 0 over 300 s; the bottom crawls slowly, about -0.3 to 0).
-    result = landscape(RunConfig(), Policy((-0.01, 0.01, 0.0), seed=1), 1.0, **SHORT)
+    # Measured closed loop on the ideal plant (docs/results.md): at friction 1 the reward rises with w3
+    # to the band's top (+0.92 at +0.15 against +0.68 at 0 over 300 s; the bottom crawls slowly, about
+    # -0.3 to 0). (The faithful plant's best at 1 is inside its band, +0.31 of [-0.15, +0.4], by a
+    # margin that short runs do not resolve.)
+    from snakecpg.learning.config.presets import with_plant
+
+    ideal = with_plant(RunConfig(), "ideal")
+    result = landscape(ideal, Policy((-0.01, 0.01, 0.0), seed=1), 1.0, **SHORT)
     rewards = [row["mean_reward"] for row in result["rows"]]
     assert [row["w3"] for row in result["rows"]] == pytest.approx([-0.15, 0.0, 0.15])
     assert rewards[2] > rewards[1] + 0.1 > rewards[0] + 0.2
@@ -78,30 +83,32 @@ def test_the_command_answers_in_json_and_refuses_bad_input_clearly(tmp_path, sna
 
 
 def test_the_pages_best_w3_interpolates_the_shipped_table_in_log_friction():
-    from snakecpg.learning.studies.landscape import TABLE_FRICTIONS, best_w3_at, shipped_table
+    from snakecpg.learning.studies.tables import TABLE_FRICTIONS, best_w3_at, shipped_table
 
-    table = shipped_table()
-    assert table["frictions"] == list(TABLE_FRICTIONS) and len(table["best_w3"]) == len(TABLE_FRICTIONS)
-    for mu, rows, best in zip(table["frictions"], table["rows"], table["best_w3"], strict=True):
-        assert best == max(rows, key=lambda row: row["mean_reward"])["w3"], mu  # the table's own best
+    for plant in ("ideal", "faithful"):
+        table = shipped_table(plant)
+        assert table["plant"] == plant and table["frictions"] == list(TABLE_FRICTIONS)
+        assert len(table["best_w3"]) == len(table["best_w3_interval"]) == len(TABLE_FRICTIONS)
     made_up = {"frictions": [0.1, 1.0], "best_w3": [0.0, 0.1]}
-    at = best_w3_at([0.01, 0.1, 10**-0.5, 1.0, 5.0], made_up)
+    at = best_w3_at([0.01, 0.1, 10**-0.5, 1.0, 5.0], "ideal", made_up)
     assert at == pytest.approx([0.0, 0.0, 0.05, 0.1, 0.1])  # halfway in log friction; held at the ends
 
 
-def test_a_faithful_run_is_shown_the_faithful_plants_table():
+def test_a_run_is_shown_its_plants_table():
     from snakecpg.learning.config.presets import with_plant
-    from snakecpg.learning.studies.landscape import best_w3_at, shipped_table, table_plant
+    from snakecpg.learning.studies.tables import best_w3_at, shipped_table, table_plant
 
-    faithful = shipped_table("faithful")
     assert table_plant(with_plant(RunConfig(), "faithful")) == "faithful"
-    assert table_plant(RunConfig()) == "ideal"
-    lo, hi = with_plant(RunConfig(), "faithful").learner.w3_band
-    assert all(lo <= w <= hi for w in faithful["best_w3"])
-    for (a, b), best in zip(faithful["best_w3_interval"], faithful["best_w3"], strict=True):
-        assert a <= best <= b
-    assert best_w3_at(faithful["frictions"], plant="faithful") == pytest.approx(faithful["best_w3"])
-    assert best_w3_at([1.0], plant="faithful")[0] != best_w3_at([1.0])[0]  # not the ideal plant's
+    assert table_plant(RunConfig()) == "faithful"  # the default plant since 2026-12-24
+    assert table_plant(with_plant(RunConfig(), "ideal")) == "ideal"
+    for plant in ("ideal", "faithful"):
+        table = shipped_table(plant)
+        lo, hi = with_plant(RunConfig(), plant).learner.w3_band
+        assert all(lo - 1e-9 <= w <= hi + 1e-9 for w in table["best_w3"])
+        for (a, b), best in zip(table["best_w3_interval"], table["best_w3"], strict=True):
+            assert a <= best <= b
+        assert best_w3_at(table["frictions"], plant) == pytest.approx(table["best_w3"])
+    assert best_w3_at([1.0], "faithful")[0] != best_w3_at([1.0], "ideal")[0]
 
 
 def test_the_drive_rule_enters_digests_only_when_paired_and_old_records_replay_with_the_papers():

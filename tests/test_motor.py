@@ -36,14 +36,17 @@ def crawl(cfg: CoupledConfig, friction: float = 1.0, seconds: float = 6.0, drive
     return system, results[int(round(2.0 / cfg.control_interval_s)) :]
 
 
-def test_the_default_plant_is_the_ideal_one_and_its_model_has_no_limits():
-    system = CoupledSystem(CoupledConfig())
-    m = system.model
+def test_the_default_plant_is_the_faithful_one_and_the_ideal_plants_model_has_no_limits():
+    m = CoupledSystem(CoupledConfig()).model
+    assert plant_of(RunConfig()) == "faithful"
+    assert (m.actuator_biastype == mujoco.mjtBias.mjBIAS_AFFINE).all() and m.actuator_ctrllimited.all()
+    assert (m.dof_frictionloss > 0).sum() == 20  # the wheels' hinges
+    ideal = with_plant(RunConfig(), "ideal").system
+    m = CoupledSystem(ideal).model
     assert (m.actuator_biastype == mujoco.mjtBias.mjBIAS_NONE).all()
     assert (m.actuator_dyntype == mujoco.mjtDyn.mjDYN_NONE).all()
     assert not m.actuator_ctrllimited.any()
     assert (m.dof_frictionloss == 0).all()
-    assert plant_of(RunConfig()) == "ideal"
 
 
 def test_a_dc_motor_gives_the_joint_what_the_kernel_says_it_delivers():
@@ -103,7 +106,7 @@ def test_the_torque_range_is_the_motors_line():
     low, high = DC.torque_range(np.array([0.0, XL430_NO_LOAD_SPEED_RAD_S, -XL430_NO_LOAD_SPEED_RAD_S]))
     np.testing.assert_allclose(high, [XL430_STALL_TORQUE_NM, 0.0, 2 * XL430_STALL_TORQUE_NM])
     np.testing.assert_allclose(low, [-XL430_STALL_TORQUE_NM, -2 * XL430_STALL_TORQUE_NM, 0.0])
-    assert MotorConfig().torque_range(np.zeros(2))[1].tolist() == [math.inf, math.inf]
+    assert MotorConfig(kind="ideal").torque_range(np.zeros(2))[1].tolist() == [math.inf, math.inf]
 
 
 def test_rolling_resistance_is_a_dry_friction_on_each_wheel_and_slows_the_crawl():
@@ -119,7 +122,7 @@ def test_rolling_resistance_is_a_dry_friction_on_each_wheel_and_slows_the_crawl(
     load = (lossy.link_mass_kg + 2 * lossy.wheel_mass_kg) * 9.81 / 2
     np.testing.assert_allclose(system.model.dof_frictionloss[wheel_dofs], 0.05 * load * lossy.wheel_radius_m)
     assert system.model.dof_frictionloss.sum() == pytest.approx(20 * 0.05 * load * lossy.wheel_radius_m)
-    _, free = crawl(CoupledConfig())
+    _, free = crawl(CoupledConfig(model=SnakeModelConfig(wheel_rolling_resistance=0.0)))
     assert np.mean([r.head_velocity_along_mps for r in rolled]) < 0.9 * np.mean(
         [r.head_velocity_along_mps for r in free]
     )
@@ -138,10 +141,11 @@ def test_the_presets_are_the_config_files():
 def test_an_ideal_plant_keeps_the_digests_and_old_records_replay_ideal():
     """Experiment digests leave the new fields out at their inert values (so old experiment folders
     stay the same experiment), and a config.json from before the fields existed is the ideal plant."""
-    doc = identity_dict(RunConfig())
+    doc = identity_dict(with_plant(RunConfig(), "ideal"))
     assert "motor" not in doc["system"] and "wheel_rolling_resistance" not in doc["system"]["model"]
-    faithful = identity_dict(with_plant(RunConfig(), "faithful"))
+    faithful = identity_dict(RunConfig())
     assert faithful["system"]["motor"]["kind"] == "dc"
+    assert faithful["system"]["model"]["wheel_rolling_resistance"] == 0.01
     old = to_dict(RunConfig())
     del old["system"]["motor"], old["system"]["model"]["wheel_rolling_resistance"]
     cfg = from_record(old)

@@ -28,7 +28,7 @@ from snakecpg.learning.config.run import RunConfig
 from snakecpg.learning.config.validate import from_dict
 from snakecpg.learning.record.files import read_metrics
 from snakecpg.learning.record.pose_log import POSE_FILE, POSE_MAGIC, PoseLog, read_layout
-from snakecpg.learning.studies.landscape import shipped_table
+from snakecpg.learning.studies.tables import shipped_table
 from snakecpg.server.live.frames import link_centres
 from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame, is_link_pose
 
@@ -220,7 +220,7 @@ def test_curves_are_downsampled_and_end_at_the_last_row(client):
         idx = [step_of(m, t) for t in cols["t_s"]]
         np.testing.assert_allclose(cols[name], m[name][idx], rtol=1e-5, atol=1e-12)  # 6 significant digits
     # The page's best w3 beside each point: the shipped table's at that point's friction (1.0, then 0.1).
-    table = shipped_table()
+    table = shipped_table("faithful")  # the default plant's
     assert len(doc["best_w3"]) == len(cols["t_s"])
     for mu, best in zip(cols["friction"], doc["best_w3"], strict=True):
         assert best == pytest.approx(table["best_w3"][table["frictions"].index(mu)], abs=1e-4)

@@ -23,8 +23,6 @@ weights then, its config and seed; the friction it ran at then unless one is giv
 from __future__ import annotations
 
 import bisect
-import functools
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -236,61 +234,3 @@ def format_regrets(results: list[dict[str, Any]]) -> str:
     small = sum(1 for r in results if r["regret"] <= REGRET_SMALL)
     lines.append(f"regret <= {REGRET_SMALL:g}: {small} of {len(results)}")
     return "\n".join(lines)
-
-
-TABLE_FILE = Path(__file__).with_name("landscape_table.json")
-"""The shipped landscape table: best in band across frictions for the default config
-(:func:`write_table` made it; ``snakecpg landscape --write-table`` remakes it)."""
-TABLE_FRICTIONS = (0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 2.0, 5.0, 10.0)
-"""The frictions of the shipped table: the range a user can set, (0, 10]."""
-TABLE_STEERING = (-0.0015, 0.001)
-"""The steering gains (w1, w2) the shipped table is measured with: a typical learned pair."""
-
-
-FAITHFUL_TABLE_FILE = Path(__file__).with_name("landscape_table_faithful.json")
-"""The shipped table of the faithful plant (:mod:`snakecpg.learning.config.presets`): the best w3 of
-the mean landscape over 3 seeds at 7 frictions (docs/results.md#two-plants-the-landscape-of-the-common-drive,
-with the command that made it)."""
-
-
-def table_plant(cfg: RunConfig) -> str:
-    """Which shipped table the page shows for a run of ``cfg``: "faithful" for limited motors,
-    else "ideal"."""
-    return "faithful" if cfg.system.motor.limited else "ideal"
-
-
-@functools.cache
-def shipped_table(plant: str = "ideal") -> dict[str, Any]:
-    """The shipped landscape table of ``plant`` ("ideal", the default config's, or "faithful";
-    ``frictions``, ``best_w3``, ``best_in_band``, ``command``): a display aid for the page; the
-    learner never reads it."""
-    return json.loads((FAITHFUL_TABLE_FILE if plant == "faithful" else TABLE_FILE).read_text())
-
-
-def best_w3_at(frictions: Any, table: dict[str, Any] | None = None, plant: str = "ideal") -> np.ndarray:
-    """The shipped table's best w3 (``plant``'s, unless ``table`` is given) at each friction of
-    ``frictions``, interpolated linearly in log(friction) between its frictions and held at its ends."""
-    table = table or shipped_table(plant)
-    mu = np.log(np.clip(np.asarray(frictions, dtype=float), 1e-9, None))
-    return np.interp(mu, np.log(table["frictions"]), table["best_w3"])
-
-
-def write_table(path: Path = TABLE_FILE, jobs: int = 2) -> dict[str, Any]:
-    """Measure the landscape at :data:`TABLE_FRICTIONS` for the default config, steering
-    :data:`TABLE_STEERING`, seed 0, and write the table to ``path``."""
-    cfg = RunConfig()
-    policy = Policy((*TABLE_STEERING, 0.0), seed=0)
-    results = landscapes([(cfg, policy, mu) for mu in TABLE_FRICTIONS], jobs=jobs)
-    table = {
-        "command": "snakecpg landscape --write-table",
-        "steering": list(TABLE_STEERING),
-        "seed": 0,
-        "settle_s": DEFAULT_SETTLE_S,
-        "seconds": DEFAULT_SECONDS,
-        "frictions": list(TABLE_FRICTIONS),
-        "best_w3": [r["best_w3"] for r in results],
-        "best_in_band": [r["best_in_band"] for r in results],
-        "rows": [r["rows"] for r in results],
-    }
-    path.write_text(json.dumps(table, indent=1) + "\n")
-    return table

@@ -16,7 +16,7 @@ from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from snakecpg.learning.record.pose_log import PoseLogError
-from snakecpg.learning.studies.landscape import best_w3_at
+from snakecpg.learning.studies.tables import best_w3_at
 from snakecpg.server.api.deps import (
     RUN_ID_PATTERN,
     RunId,

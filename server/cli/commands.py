@@ -216,12 +216,12 @@ def cmd_landscape(args: argparse.Namespace) -> int:
         format_regrets,
         landscapes,
         policy_from_run,
-        write_table,
     )
     from snakecpg.learning.studies.landscape_seeds import format_seed_summaries, seed_summaries
+    from snakecpg.learning.studies.tables import table_plant, write_table
 
     if args.write_table:
-        written = write_table(jobs=args.jobs)
+        written = write_table(table_plant(build_config(args)), jobs=args.jobs)
         for mu, w3, best in zip(
             written["frictions"], written["best_w3"], written["best_in_band"], strict=True
         ):

@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from snakecpg.learning.run.states import RunState
-from snakecpg.learning.studies.landscape import best_w3_at, table_plant
+from snakecpg.learning.studies.tables import best_w3_at, table_plant
 
 if TYPE_CHECKING:
     from snakecpg.learning.run.step import StepRecord

@@ -33,7 +33,7 @@ from snakecpg.learning.record.files import (
 )
 from snakecpg.learning.record.pose_log import whole_records
 from snakecpg.learning.run.states import RunState
-from snakecpg.learning.studies.landscape import table_plant
+from snakecpg.learning.studies.tables import table_plant
 from snakecpg.server.live.status import Status
 
 RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")

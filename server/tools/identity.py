@@ -7,6 +7,9 @@
   subprocess of the command line) and of its resolved config (config.json's ``config``); each
   ``--also=FLAGS`` adds the same run with those flags too (e.g. ``--also="--learner.drive-rule paper
   --system.model.wheel-model capsule"``), its keys prefixed by the flags;
+* ``--base=FLAGS`` gives every run and study those flags, under the same keys (a changed default
+  compared with the old one: ``--base="--config configs/ideal-plant.toml"`` against a record made
+  before the faithful plant was the default);
 * with ``--studies``, ``studies.json``: the sha256 of the standard output of ``snakecpg gait --json``,
   of ``snakecpg gait --json --frictions 0.1,1 --wander --step 0.1`` and of ``snakecpg landscape
   --json`` (about 4 minutes on 2 cores);
@@ -83,10 +86,10 @@ def _command(args: list[str]) -> list[str]:
     return [sys.executable, "-m", package() + "server.cli", *args]
 
 
-def record_studies() -> dict[str, str]:
+def record_studies(base: list[str] | None = None) -> dict[str, str]:
     out = {}
     for name, args in STUDIES.items():
-        done = subprocess.run(_command(args), capture_output=True, env=os.environ.copy())
+        done = subprocess.run(_command([*args, *(base or [])]), capture_output=True, env=os.environ.copy())
         if done.returncode != 0:
             raise RuntimeError(f"snakecpg {' '.join(args)} failed:\n{done.stderr.decode()}")
         out[name] = _sha(done.stdout)
@@ -139,19 +142,20 @@ def record_digests() -> dict[str, Any]:
     return {name: [load(path).digest(), len(load(path).runs())] for name, path in shipped().items()}
 
 
-def record(out: Path, also: list[str] | None = None, studies: bool = False) -> None:
+def record(out: Path, also: list[str] | None = None, studies: bool = False, base: str = "") -> None:
     app = _module("server.app")
     Settings, create_app = app.Settings, app.create_app
     out.mkdir(parents=True, exist_ok=True)
     (out / "openapi.json").write_text(json.dumps(create_app(Settings(autostart=False)).openapi(), indent=1))
     (out / "cli.json").write_text(json.dumps(record_cli(), indent=1, sort_keys=True))
     (out / "digests.json").write_text(json.dumps(record_digests(), indent=1, sort_keys=True))
-    runs = record_run(out)
+    flags0 = shlex.split(base)
+    runs = record_run(out, flags0)
     for flags in also or []:
-        runs.update({f"{flags}: {k}": v for k, v in record_run(out, shlex.split(flags)).items()})
+        runs.update({f"{flags}: {k}": v for k, v in record_run(out, [*flags0, *shlex.split(flags)]).items()})
     (out / "run.json").write_text(json.dumps(runs, indent=1, sort_keys=True))
     if studies:
-        (out / "studies.json").write_text(json.dumps(record_studies(), indent=1, sort_keys=True))
+        (out / "studies.json").write_text(json.dumps(record_studies(flags0), indent=1, sort_keys=True))
     print(f"recorded {out}")
 
 
@@ -268,12 +272,19 @@ def main(argv: list[str] | None = None) -> int:
         help="also record the run with these train flags (one string, given as --also=FLAGS; repeatable)",
     )
     p.add_argument("--studies", action="store_true", help="also record snakecpg gait's, landscape's output")
+    p.add_argument(
+        "--base",
+        default="",
+        metavar="FLAGS",
+        help="flags given to every run and study, the keys unchanged (e.g. --base='--config "
+        "configs/ideal-plant.toml' after a change of defaults, against a record made without it)",
+    )
     p = sub.add_parser("compare", help="compare two records")
     p.add_argument("before", type=Path)
     p.add_argument("after", type=Path)
     args = parser.parse_args(argv)
     if args.what == "record":
-        record(args.dir, args.also, args.studies)
+        record(args.dir, args.also, args.studies, args.base)
         return 0
     return compare(args.before, args.after)
 
