@@ -65,10 +65,10 @@ class SnakeModelConfig:
     link's centre)."""
     wheel_armature: float = 1e-5
     """Rotor inertia added to each wheel hinge (kg m^2); keeps the wheel spin well conditioned."""
-    wheel_rolling_resistance: float = 0.01
+    wheel_rolling_resistance: float = 0.0
     """Rolling-resistance coefficient C_rr of a wheel on the floor (rolling drag per unit of normal
-    load, dimensionless; 0.01: a hard polymer wheel on a smooth hard floor; 0: the wheels roll without
-    loss, the plant before 2026-12-24). Each wheel hinge resists its spin with a
+    load, dimensionless; 0: the wheels roll without loss; the faithful plant's 0.01 is a hard polymer
+    wheel on a smooth hard floor). Each wheel hinge resists its spin with a
     dry friction (``frictionloss``) of C_rr x the wheel's static load x its radius (N m), whatever
     the floor's sliding friction (docs/design-choices.md#motors-and-rolling-loss)."""
     joint_range_rad: float = 1.5707963267948966

@@ -38,10 +38,10 @@ class MotorConfig:
     """The motor of every yaw joint (docs/design-choices.md#motors-and-rolling-loss). Torques in N m,
     speeds in rad/s at the joint (after the gearbox)."""
 
-    kind: str = "dc"
-    """What drives each joint: "dc" (the default), a DC gear motor under a current controller, with the
-    torque-speed line and the lag below, or "ideal", eq. (1)'s torque applied as it is (a torque
-    source, no limit, no lag: the plant before 2026-12-24, ``configs/ideal-plant.toml``)."""
+    kind: str = "ideal"
+    """What drives each joint: "ideal", eq. (1)'s torque applied as it is (a torque source, no limit,
+    no lag), or "dc", a DC gear motor under a current controller, with the torque-speed line and the
+    lag below (the faithful plant's, ``configs/faithful-plant.toml``)."""
     stall_torque_nm: float = XL430_STALL_TORQUE_NM
     """Stall torque at the supply voltage (N m); "dc" only. Default: a Dynamixel XL430-W250 at 11.1 V."""
     no_load_speed_rad_s: float = XL430_NO_LOAD_SPEED_RAD_S

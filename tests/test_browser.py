@@ -130,7 +130,7 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     page.wait_for_function("() => document.getElementById('friction-value').value === '0.35'")
 
     # The Weights plot draws the best w3 for the run's friction now (the shipped table's, dotted).
-    best = 1e3 * float(best_w3_at([0.35], "faithful")[0])  # the default plant's table
+    best = 1e3 * float(best_w3_at([0.35], "ideal")[0])  # the default plant's table
     page.wait_for_function(
         "(b) => { const d = state.plots.weights.data; const n = d[0].length - 1;"
         " return d[4][n] === 0.35 && Math.abs(d[5][n] - b) < 0.2; }",

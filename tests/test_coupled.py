@@ -174,7 +174,7 @@ def test_numerical_faults_are_detected_within_one_control_step(bad_gain, motor, 
 def test_a_dc_motor_delivers_at_most_its_line_whatever_it_is_asked(native):
     """An absurd eq. (1) torque (K_m 1e6) is asked of a DC motor: it delivers what its torque-speed
     line allows, the state stays finite, and the interval reports the motor saturated."""
-    s = CoupledSystem()
+    s = CoupledSystem(CoupledConfig(motor=MotorConfig(kind="dc")))
     s.native_loop = native
     for _ in range(5):
         s.advance(0.5, 0.5)

@@ -267,30 +267,28 @@ PAPER_LEARNER = {"learner": {"drive_rule": "paper"}}
 of the day) an experiment has its old digest, so an experiment folder made then resumes."""
 
 IDEAL = PLANTS["ideal"]
-"""The plant every run used before 2026-12-24 (ideal motors, lossless wheels, the band to 0.65): with it
-an experiment has its old digest, so an experiment folder made then resumes."""
+"""The default plant's fields set explicitly: the same experiment, the same digest."""
 
 SHIPPED_DIGESTS = {
-    "aligned-hold": (15, "b98baea4fbd471aa", "35d1f5d567460279", "a7d2f3fe20fd5287", "f54f93af4ee92367"),
-    "floor-strips": (40, "e7979ad6e465de82", "b98747151899aee9", "8bcd83b82d15c4cd", "55e8230e5b8f3280"),
-    "friction-walk": (5, "7f87777d1214d7c3", "17529a513389bc00", "c4af225f83471bd1", "d0fcd6d774e0c14c"),
-    "learners-paper": (20, "e0203e391f35e536", "1bdd5785c51261b9", "1bdd5785c51261b9", "74a5b9a0166f943b"),
-    "paper-10-seeds": (10, "cae5aa07515d6fee", "d14e840d7d3bb78a", "b02ff357fd164a0e", "074a664b85771ac7"),
-    "paper-faithful": (10, "cae5aa07515d6fee", "d14e840d7d3bb78a", "b02ff357fd164a0e", "074a664b85771ac7"),
-    "steering-grid": (60, "15d2d94c8c2b5777", "5434ecd049dbea08", "badbc9c2cbf42b1d", "518db4824de7bdd7"),
-    "sweep-45": (40, "2f8f54eb0228c142", "5db1ee10d6663fd4", "33ee54c6effd9297", "373d8eeb2e82a5ad"),
+    "aligned-hold": (15, "35d1f5d567460279", "a7d2f3fe20fd5287", "f54f93af4ee92367"),
+    "floor-strips": (40, "b98747151899aee9", "8bcd83b82d15c4cd", "55e8230e5b8f3280"),
+    "friction-walk": (5, "17529a513389bc00", "c4af225f83471bd1", "d0fcd6d774e0c14c"),
+    "learners-paper": (20, "1bdd5785c51261b9", "1bdd5785c51261b9", "74a5b9a0166f943b"),
+    "paper-10-seeds": (10, "d14e840d7d3bb78a", "b02ff357fd164a0e", "074a664b85771ac7"),
+    "paper-faithful": (10, "cae5aa07515d6fee", "dea379bd752fdc64", "1e170360fcbfcd4f"),
+    "steering-grid": (60, "5434ecd049dbea08", "badbc9c2cbf42b1d", "518db4824de7bdd7"),
+    "steering-grid-faithful": (60, "15d2d94c8c2b5777", "ba33544411cd87f3", "d1d981f93374aded"),
+    "sweep-45": (40, "5db1ee10d6663fd4", "33ee54c6effd9297", "373d8eeb2e82a5ad"),
 }
-"""The shipped experiments' run counts and digests: as shipped, on the ideal plant (the digests before
-the faithful plant was the default), with the ideal plant and the paper's learner (before the drive
-rule), and with those and the capsule wheels (before the cambered wheels). An existing experiment
-folder resumes only if its digest is the same. paper-faithful names its plant, which is now the
-default: its runs are paper-10-seeds'."""
+"""The shipped experiments' run counts and digests: as shipped, with the paper's learner (the
+digests before the drive rule), and with the paper's learner and the capsule wheels (the digests
+before the cambered wheels). An existing experiment folder resumes only if its digest is the same.
+The default plant's fields given explicitly (:data:`IDEAL`) leave every digest as shipped."""
 
 PAPER = ["mu1.0", "mu0.1", "switch1.0to0.1", "switch0.1to1.0"]
 ALIASES = {
     "reproduce": (
         6,
-        ("reproduce-900d7be0", "900d7be082ef8fc0"),
         ("reproduce-a7821e43", "a7821e4366a3d34f"),
         ("reproduce-c4e29239", "c4e292395b79c63d"),
         ("reproduce-93167ede", "93167edee5122c11"),
@@ -298,15 +296,13 @@ ALIASES = {
     ),
     "sweep": (
         40,
-        ("sweep-45", "2f8f54eb0228c142"),
-        ("sweep-5db1ee10", "5db1ee10d6663fd4"),
+        ("sweep-45", "5db1ee10d6663fd4"),
         ("sweep-33ee54c6", "33ee54c6effd9297"),
         ("sweep-373d8eeb", "373d8eeb2e82a5ad"),
         lambda o: steering.steering_experiment(o, PAPER, list(range(5))),
     ),
     "sweep-grid": (
         8,
-        ("sweep-6671e23a", "6671e23a5dd86e1e"),
         ("sweep-9ec3eafd", "9ec3eafd23634590"),
         ("sweep-5289c148", "5289c1485153558b"),
         ("sweep-e172620c", "e172620c735752b9"),
@@ -314,7 +310,6 @@ ALIASES = {
     ),
     "sweep-switch": (
         8,
-        ("sweep-690f6319", "690f6319458180f3"),
         ("sweep-e9bd8550", "e9bd8550aaf47353"),
         ("sweep-00dbc435", "00dbc4356e0bee34"),
         ("sweep-d9a3a044", "d9a3a04461a51d31"),
@@ -324,7 +319,6 @@ ALIASES = {
     ),
     "reproduce-short": (
         2,
-        ("reproduce-8c04179f", "8c04179f0a97e632"),
         ("reproduce-d13e2cdc", "d13e2cdc37d573a5"),
         ("reproduce-d22d1ff7", "d22d1ff7b5fbbf91"),
         ("reproduce-49eeecbc", "49eeecbc8608a465"),
@@ -332,8 +326,7 @@ ALIASES = {
     ),
 }
 """The commands' experiments (reproduce, sweep with its two kinds of grid): run count, then (name,
-digest) as they are, on the ideal plant, with it and the paper's learner, and with those and the
-capsule wheels.
+digest) as they are, with the paper's learner, and with the paper's learner and the capsule wheels.
 ``sweep --seeds 5`` is the shipped sweep-45 as it is; otherwise it is an experiment of its own."""
 
 
@@ -351,23 +344,23 @@ def test_the_shipped_experiments_keep_their_runs_and_digests():
         found[name] = (
             len(exp.runs()),
             exp.digest(),
-            with_base(exp, IDEAL).digest(),
-            with_base(exp, merge(IDEAL, PAPER_LEARNER)).digest(),
-            with_base(exp, merge(merge(IDEAL, PAPER_LEARNER), CAPSULE)).digest(),
+            with_base(exp, PAPER_LEARNER).digest(),
+            with_base(exp, merge(PAPER_LEARNER, CAPSULE)).digest(),
         )
+        if "faithful" not in name:  # the ideal plant's fields are the default's
+            assert with_base(exp, IDEAL).digest() == exp.digest(), name
     assert found == SHIPPED_DIGESTS
 
 
 @pytest.mark.parametrize("name", ALIASES)
 def test_the_commands_experiments_keep_their_names_runs_and_digests(name):
-    n_runs, default, ideal, paper, capsule = ALIASES[name][:5]
+    n_runs, default, paper, capsule = ALIASES[name][:4]
     for overrides, expected in (
         ({}, default),
-        (IDEAL, ideal),
-        (merge(IDEAL, PAPER_LEARNER), paper),
-        (merge(merge(IDEAL, PAPER_LEARNER), CAPSULE), capsule),
+        (PAPER_LEARNER, paper),
+        (merge(PAPER_LEARNER, CAPSULE), capsule),
     ):
-        exp, tags = ALIASES[name][5](overrides)
+        exp, tags = ALIASES[name][4](overrides)
         assert (exp.name, exp.digest()) == expected and len(exp.runs()) == n_runs
         assert list(tags) == [r.run_id for r in exp.runs()]
 
@@ -380,7 +373,7 @@ def _as_json(value):
 def test_toml_written_by_tomli_w_reads_back_as_the_same_document(name):
     """Every shipped experiment's document and every command's (its text is written by to_toml):
     written as TOML and read back it is the same document, which is the same experiment."""
-    exp = catalog.find_experiment(name) if name in SHIPPED_DIGESTS else ALIASES[name][5]({})[0]
+    exp = catalog.find_experiment(name) if name in SHIPPED_DIGESTS else ALIASES[name][4]({})[0]
     doc = tomllib.loads(exp.text)
     assert tomllib.loads(to_toml(doc)) == doc
     fields = {k: _as_json(v) for k, v in exp.model_dump().items() if k != "success"}

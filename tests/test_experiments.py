@@ -351,7 +351,7 @@ def test_files_invalid_toml_or_missing_are_rejected(tmp_path):
 
 # ---------------------------------------------------------------------- the shipped experiments
 def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
-    """The eight shipped experiments load, have the run counts their descriptions give, are found by
+    """The shipped experiments load, have the run counts their descriptions give, are found by
     name, and ``snakecpg experiment list`` prints each with its count."""
     expected = {
         "aligned-hold": 15,
@@ -361,6 +361,7 @@ def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
         "paper-10-seeds": 10,
         "paper-faithful": 10,
         "steering-grid": 60,
+        "steering-grid-faithful": 60,
         "sweep-45": 40,
     }
     files = shipped()

@@ -99,8 +99,7 @@ def test_a_run_is_shown_its_plants_table():
     from snakecpg.learning.studies.tables import best_w3_at, shipped_table, table_plant
 
     assert table_plant(with_plant(RunConfig(), "faithful")) == "faithful"
-    assert table_plant(RunConfig()) == "faithful"  # the default plant since 2026-12-24
-    assert table_plant(with_plant(RunConfig(), "ideal")) == "ideal"
+    assert table_plant(RunConfig()) == "ideal"  # the default plant
     for plant in ("ideal", "faithful"):
         table = shipped_table(plant)
         lo, hi = with_plant(RunConfig(), plant).learner.w3_band

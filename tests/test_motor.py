@@ -36,13 +36,12 @@ def crawl(cfg: CoupledConfig, friction: float = 1.0, seconds: float = 6.0, drive
     return system, results[int(round(2.0 / cfg.control_interval_s)) :]
 
 
-def test_the_default_plant_is_the_faithful_one_and_the_ideal_plants_model_has_no_limits():
-    m = CoupledSystem(CoupledConfig()).model
-    assert plant_of(RunConfig()) == "faithful"
+def test_the_default_plant_is_the_ideal_one_with_no_limits_and_the_faithful_ones_has_them():
+    m = CoupledSystem(with_plant(RunConfig(), "faithful").system).model
     assert (m.actuator_biastype == mujoco.mjtBias.mjBIAS_AFFINE).all() and m.actuator_ctrllimited.all()
     assert (m.dof_frictionloss > 0).sum() == 20  # the wheels' hinges
-    ideal = with_plant(RunConfig(), "ideal").system
-    m = CoupledSystem(ideal).model
+    assert plant_of(RunConfig()) == "ideal"
+    m = CoupledSystem(CoupledConfig()).model
     assert (m.actuator_biastype == mujoco.mjtBias.mjBIAS_NONE).all()
     assert (m.actuator_dyntype == mujoco.mjtDyn.mjDYN_NONE).all()
     assert not m.actuator_ctrllimited.any()
@@ -143,7 +142,7 @@ def test_an_ideal_plant_keeps_the_digests_and_old_records_replay_ideal():
     stay the same experiment), and a config.json from before the fields existed is the ideal plant."""
     doc = identity_dict(with_plant(RunConfig(), "ideal"))
     assert "motor" not in doc["system"] and "wheel_rolling_resistance" not in doc["system"]["model"]
-    faithful = identity_dict(RunConfig())
+    faithful = identity_dict(with_plant(RunConfig(), "faithful"))
     assert faithful["system"]["motor"]["kind"] == "dc"
     assert faithful["system"]["model"]["wheel_rolling_resistance"] == 0.01
     old = to_dict(RunConfig())

@@ -220,7 +220,7 @@ def test_curves_are_downsampled_and_end_at_the_last_row(client):
         idx = [step_of(m, t) for t in cols["t_s"]]
         np.testing.assert_allclose(cols[name], m[name][idx], rtol=1e-5, atol=1e-12)  # 6 significant digits
     # The page's best w3 beside each point: the shipped table's at that point's friction (1.0, then 0.1).
-    table = shipped_table("faithful")  # the default plant's
+    table = shipped_table("ideal")  # the default plant's
     assert len(doc["best_w3"]) == len(cols["t_s"])
     for mu, best in zip(cols["friction"], doc["best_w3"], strict=True):
         assert best == pytest.approx(table["best_w3"][table["frictions"].index(mu)], abs=1e-4)

@@ -1,10 +1,10 @@
 """The plants a run can have, as config overrides (docs/design-choices.md#motors-and-rolling-loss):
 
-* ``"faithful"`` (the default config's): DC gear motors with a torque-speed line (a Dynamixel
-  XL430-W250 at 11.1 V), wheels with rolling resistance, the drive band's top at the CPG's working
-  edge, 0.9;
-* ``"ideal"``: eq. (1)'s torque applied by ideal torque sources, wheels that roll without loss, the
-  drive band [0.35, 0.65] (the default before 2026-12-24).
+* ``"ideal"`` (the default config's): eq. (1)'s torque applied by ideal torque sources, wheels that
+  roll without loss, the drive band [0.35, 0.65];
+* ``"faithful"``: DC gear motors with a torque-speed line (a Dynamixel XL430-W250 at 11.1 V), wheels
+  with rolling resistance, the drive band's top at the CPG's working edge, 0.9 (not the default: its
+  steering fails the steering grid at friction 0.05 and 2, docs/results.md#the-faithful-plant-as-the-default).
 
 ``configs/ideal-plant.toml`` and ``configs/faithful-plant.toml`` hold the same overrides as TOML
 (tests/test_motor.py keeps them equal).

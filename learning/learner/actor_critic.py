@@ -63,9 +63,9 @@ class LearnerConfig:
     drive_min: float = 0.35
     """Lower end of the band the policy's mean drives are projected into, keeping their difference
     (``bound_drive``) (docs/design-choices.md#drive-band)."""
-    drive_max: float = 0.9
-    """Upper end of that band: the CPG's working edge, where the noisy drive is clipped (0.65 on the
-    ideal plant, ``configs/ideal-plant.toml``) (docs/design-choices.md#drive-band)."""
+    drive_max: float = 0.65
+    """Upper end of that band (0.9 on the faithful plant, ``configs/faithful-plant.toml``: the CPG's
+    working edge, where the noisy drive is clipped) (docs/design-choices.md#drive-band)."""
     actor_warmup_s: float = 20.0
     """Critic-only time at the start of a run before the actor's weights move (s)."""
     actor_delta_baseline_steps: float = 20.0
