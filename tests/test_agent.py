@@ -522,7 +522,7 @@ def test_a_critic_with_the_speed_basis_tells_fast_from_slow_states():
 def _paired_climb(peak: float, steps: int, w3: float = 0.0, noise: float = 0.2, drift: float = 0.0):
     """PairedDrive on a made-up landscape r(w3) = -(w3 - peak)^2 (reward per step), plus white noise
     and a steady drift in time; returns w3 after ``steps`` control steps and the slopes it saw."""
-    from snakecpg.learning.learner.actor_critic import PairedDrive
+    from snakecpg.learning.learner.paired_drive import PairedDrive
 
     cfg = LearnerConfig(drive_rule="paired")
     pd = PairedDrive(cfg, dt_s=0.1)

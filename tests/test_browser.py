@@ -161,6 +161,25 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     wait_status(base, lambda s: s["run_id"] == new_id)
     config = json.loads((runs_dir / new_id / "config.json").read_text())["config"]
     assert config["seed"] == 5 and config["learner"]["drive_rule"] == "paper"
+
+    # The paper's learner as written, a preset of the same form; its options are the presets.
+    from snakecpg.learning.config.presets import PRESETS
+
+    options = page.eval_on_selector_all(
+        "#new-run-form select[name='preset'] option", "os => os.map(o => o.value)"
+    )
+    assert sorted(options) == sorted(["", *PRESETS])
+    page.select_option("#new-run-form select[name='drive_rule']", "")
+    page.select_option("#new-run-form select[name='preset']", "paper-exact")
+    page.click("#new-run-form button[type='submit']")
+    page.wait_for_function(
+        f"() => {{ const t = document.getElementById('new-run-msg').textContent;"
+        f" return t.startsWith('started') && !t.endsWith('{new_id}'); }}"
+    )
+    exact_id = text(page, "#new-run-msg").split()[-1]
+    wait_status(base, lambda s: s["run_id"] == exact_id)
+    config = json.loads((runs_dir / exact_id / "config.json").read_text())["config"]
+    assert config["learner"]["drive_band"] is False and config["learner"]["s1_average_steps"] == 1
     assert problems == [], problems
     page.close()
 

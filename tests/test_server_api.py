@@ -220,6 +220,22 @@ def test_new_run_ends_the_old_one_cleanly(client, running, runs_dir):
     assert r.status_code == 201
 
 
+def test_a_new_run_takes_a_preset_under_its_fields(client, runs_dir):
+    """``preset`` names a config (configs/NAME.toml): the paper's learner as written, here, with a
+    field of the body on top of it."""
+    from snakecpg.learning.config.presets import PAPER_EXACT
+
+    body = {"preset": "paper-exact", "duration_s": 2.0, "learner": {"sigma": 0.03}}
+    r = client.post("/api/runs", json=body)
+    assert r.status_code == 201, r.text
+    learner = json.loads((runs_dir / r.json()["run_id"] / "config.json").read_text())["config"]["learner"]
+    assert learner["sigma"] == 0.03 and learner["drive_rule"] == "paper"
+    for name, value in PAPER_EXACT["learner"].items():
+        if name != "critic":
+            assert learner[name] == value, name
+    assert learner["critic"]["bias_feature"] is False
+
+
 @pytest.mark.parametrize(
     "body, field",
     [
@@ -236,6 +252,8 @@ def test_new_run_ends_the_old_one_cleanly(client, running, runs_dir):
         ({"config": {"learner": {"sigma": -1}}}, "learner"),
         ({"config": {"no_such_field": 1}}, "no_such_field"),
         ({"colour": "red"}, "colour"),
+        ({"preset": "paper"}, "preset"),
+        ({"preset": 3}, "preset"),
     ],
 )
 def test_bad_new_run_is_422_naming_the_field(client, body, field):

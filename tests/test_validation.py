@@ -30,6 +30,18 @@ CASES = [
         ["--learner.initial-weights", "0.1,x,0.2"],
         {"learner": {"initial_weights": [0.1, "x", 0.2]}},
     ),
+    # the paper-exact options (issue 33)
+    (
+        "[learner]\ndrive_clip_min = -0.1",
+        ["--learner.drive-clip-min", "-0.1"],
+        {"learner": {"drive_clip_min": -0.1}},
+    ),
+    (
+        "[learner]\ndrive_clip_max = 0.1",
+        ["--learner.drive-clip-max", "0.1"],
+        {"learner": {"drive_clip_max": 0.1}},
+    ),
+    ("[learner]\ns1_clip = 0.0", ["--learner.s1-clip", "0"], {"learner": {"s1_clip": 0.0}}),
     (
         '[system.motor]\nkind = "servo"',
         ["--system.motor.kind", "servo"],
@@ -91,6 +103,21 @@ def test_a_bad_value_has_one_message_by_toml_flag_and_api(api, toml, flags, body
     message = from_toml(toml)
     assert from_flags(flags) == message
     assert from_api(api, body) == message
+    leaf = body
+    while isinstance(leaf, dict):
+        key, leaf = next(iter(leaf.items()))
+    assert key in message  # it names the field
+
+
+@pytest.mark.parametrize("name", ["drive_band", "drive_difference_straight_through", "drive_clip"])
+def test_a_switch_takes_true_or_false_by_toml_and_api_and_is_a_pair_of_flags(api, name):
+    """The paper-exact switches (issue 33): a value that is not a boolean is refused naming the field
+    (a flag cannot spell one: it is --learner.NAME or --no-learner.NAME)."""
+    message = from_toml(f'[learner]\n{name} = "maybe"')
+    assert name in message and from_api(api, {"learner": {name: "maybe"}}) == message
+    flag = name.replace("_", "-")
+    args = make_parser().parse_args(["train", f"--no-learner.{flag}"])
+    assert getattr(build_config(args).learner, name) is False
 
 
 @pytest.mark.parametrize(

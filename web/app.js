@@ -236,6 +236,8 @@ function setupControls() {
     if (schedule) body.friction_schedule = schedule;
     const rule = form.elements["drive_rule"].value;
     if (rule) body.learner = { drive_rule: rule };
+    const preset = form.elements["preset"].value;
+    if (preset) body.preset = preset;
     say($("new-run-msg"), "starting…");
     try {
       const r = await api("POST", "/api/runs", body);

@@ -12,6 +12,7 @@ from typing import Any
 
 from snakecpg.learning.config.run import RunConfig
 from snakecpg.learning.config.validate import from_dict, to_dict
+from snakecpg.learning.learner.actor_critic import DRIVE_CEILING, DRIVE_FLOOR
 
 _INERT_LEARNER_FIELDS: dict[str, Callable[[dict[str, Any]], bool]] = {
     # w3's own trace decay while it is the shared one (the same runs bit for bit)
@@ -29,6 +30,13 @@ _INERT_LEARNER_FIELDS: dict[str, Callable[[dict[str, Any]], bool]] = {
     ),
     # the steering gain's bound while there is none
     "steering_gain_max": lambda le: le["steering_gain_max"] == 0,
+    # the drive band on, its difference's gradient passed straight through, the noisy drive clipped
+    # to the CPG's working range: the learner before these were options (issue 33)
+    "drive_band": lambda le: le["drive_band"] is True,
+    "drive_difference_straight_through": lambda le: le["drive_difference_straight_through"] is True,
+    "drive_clip": lambda le: le["drive_clip"] is True,
+    "drive_clip_min": lambda le: le["drive_clip_min"] == DRIVE_FLOOR,
+    "drive_clip_max": lambda le: le["drive_clip_max"] == DRIVE_CEILING,
     # w3 by eq. (8), the paper's rule, and the paired rule's settings while it is not used
     **{
         name: (lambda le: le["drive_rule"] == "paper")

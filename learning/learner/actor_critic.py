@@ -14,6 +14,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snakecpg.learning.learner.critic import CriticConfig, GaussianGridBasis
+from snakecpg.learning.learner.paired_drive import PairedDrive
+
+DRIVE_FLOOR = 0.2
+"""The CPG's working range from below: under this drive it falls silent (the default of
+``LearnerConfig.drive_clip_min`` and the Gymnasium environment's lowest action)."""
+DRIVE_CEILING = 0.9
+"""The CPG's working range from above: towards 1.0 its output turns tonic (the default of
+``drive_clip_max`` and the environment's highest action)."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +52,7 @@ class LearnerConfig:
     """alpha_pi, eq. (8), for the steering gains w1, w2 (s1 in the policy's units, see ``s1_scale``)."""
     actor_bias_lr: float = 2e-6
     """alpha_pi, eq. (8), for w3, the common drive offset, under ``drive_rule`` "paper"; the paper
-    uses one rate for all three weights (docs/design-choices.md#rate-of-w3)."""
+    uses one rate for all three weights (``actor_lr``'s value here) (docs/design-choices.md#rate-of-w3)."""
     sigma: float = 0.025
     """sigma, eq. (10): standard deviation of the exploration noise on each drive, fixed
     (docs/design-choices.md#exploration-noise-and-trace-decay)."""
@@ -52,8 +60,8 @@ class LearnerConfig:
     """Factor from s1 in rad to the policy's units in eqs. (11)-(12): 180/pi, degrees
     (docs/design-choices.md#s1-in-the-policy)."""
     s1_clip: float = 15.0
-    """Saturation of s1 in the policy, in the policy's units (deg)
-    (docs/design-choices.md#s1-in-the-policy)."""
+    """Saturation of s1 in the policy, in the policy's units (deg; 180 or more: none, eqs. (11)-(12)
+    as written, since |s1| <= 180 deg) (docs/design-choices.md#s1-in-the-policy)."""
     s1_average_steps: int = 5
     """The policy's s1 is the circular mean of the last this many control steps' s1 (1: the
     instantaneous s1 of eqs. (11)-(12)); the critic always sees the instantaneous s1
@@ -66,6 +74,22 @@ class LearnerConfig:
     drive_max: float = 0.9
     """Upper end of that band: the CPG's working edge, where the noisy drive is clipped (0.65 on the
     ideal plant, ``configs/ideal-plant.toml``) (docs/design-choices.md#drive-band)."""
+    drive_band: bool = True
+    """Project the policy's mean drives into [``drive_min``, ``drive_max``] (``bound_drive``) before
+    the noise is added (False: eqs. (11)-(12)'s means as they are, the paper's policy; the "paired"
+    rule still keeps w3 in the band) (docs/design-choices.md#drive-band)."""
+    drive_difference_straight_through: bool = True
+    """While the band clips the drive difference, pass its gradient straight through in eq. (6)
+    (False: the exact gradient of ln pi, zero for the clipped part)
+    (docs/design-choices.md#drive-band)."""
+    drive_clip: bool = True
+    """Clip the noisy drive u of eq. (10) to [``drive_clip_min``, ``drive_clip_max``] before it
+    reaches the CPG (False: eq. (10)'s draw as it is, the paper's)
+    (docs/design-choices.md#noisy-drive-clip)."""
+    drive_clip_min: float = DRIVE_FLOOR
+    """The noisy drive's clip from below: the CPG falls silent under it."""
+    drive_clip_max: float = DRIVE_CEILING
+    """The noisy drive's clip from above: towards 1.0 the CPG's output turns tonic."""
     actor_warmup_s: float = 20.0
     """Critic-only time at the start of a run before the actor's weights move (s)."""
     actor_delta_baseline_steps: float = 20.0
@@ -127,6 +151,8 @@ class LearnerConfig:
             "s1_clip": self.s1_clip > 0,
             "drive_min": self.drive_min >= 0,
             "drive_max": self.drive_max > self.drive_min,
+            "drive_clip_min": self.drive_clip_min >= 0,
+            "drive_clip_max": self.drive_clip_max > self.drive_clip_min,
             "actor_warmup_s": self.actor_warmup_s >= 0,
             "actor_delta_baseline_steps": self.actor_delta_baseline_steps == 0
             or self.actor_delta_baseline_steps >= 1,
@@ -142,6 +168,9 @@ class LearnerConfig:
             value = getattr(self, name)
             if not (ok and (value is None or math.isfinite(value))):
                 raise ValueError(f"{name}: out of range: {value!r}")
+        for name in ("drive_band", "drive_difference_straight_through", "drive_clip"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: must be true or false, got {getattr(self, name)!r}")
         if self.drive_rule not in DRIVE_RULES:
             raise ValueError(f"drive_rule: must be one of {', '.join(DRIVE_RULES)}, got {self.drive_rule!r}")
         if not (isinstance(self.s1_average_steps, int) and self.s1_average_steps >= 1):
@@ -157,11 +186,6 @@ class LearnerConfig:
 
 DRIVE_RULES = ("paper", "paired")
 """The values of ``LearnerConfig.drive_rule``."""
-
-DRIVE_FLOOR = 0.2
-"""Below this drive the CPG falls silent: the noisy drive is clipped to [DRIVE_FLOOR, DRIVE_CEILING]."""
-DRIVE_CEILING = 0.9
-"""Towards 1.0 the CPG's output turns tonic."""
 
 
 def bound_drive(mean_l: float, mean_r: float, lo: float, hi: float) -> tuple[float, float, bool]:
@@ -193,6 +217,8 @@ class ActorCritic:
         """Actor weights (w1, w2, w3), starting at ``initial_weights`` (paper: 0)."""
         self.actor_trace = np.zeros(3)
         self._actor_lr = np.array([cfg.actor_lr, cfg.actor_lr, cfg.actor_bias_lr])
+        self._clip_lo = cfg.drive_clip_min if cfg.drive_clip else -math.inf
+        self._clip_hi = cfg.drive_clip_max if cfg.drive_clip else math.inf
         # Eq. (7)'s decay per weight (w1, w2, w3); w3's lambda is the shared one unless set.
         bias_lam = cfg.lam if cfg.actor_bias_lam is None else cfg.actor_bias_lam
         self._actor_decay = cfg.gamma * np.array([cfg.lam, cfg.lam, bias_lam])
@@ -202,6 +228,7 @@ class ActorCritic:
         self._next_features: np.ndarray | None = None
         self._next_phi = self._phi
         self._common_bounded = False
+        self._difference_clipped = False
         self._noise = np.zeros(2)
         self._delta_mean = 0.0
         self._bias_delta_mean = 0.0
@@ -251,10 +278,13 @@ class ActorCritic:
         self._value = float(self.critic_weights @ self._phi)
         s1 = self.policy_s1(features[0])
         self._policy_s1 = self.policy_input(s1)
-        b_l, b_r, self._common_bounded = bound_drive(*self.mean_drive(s1), cfg.drive_min, cfg.drive_max)
+        b_l, b_r = self.mean_drive(s1)
+        if cfg.drive_band:
+            self._difference_clipped = abs(b_l - b_r) > cfg.drive_max - cfg.drive_min
+            b_l, b_r, self._common_bounded = bound_drive(b_l, b_r, cfg.drive_min, cfg.drive_max)
         self._noise = self.rng.standard_normal(2) * cfg.sigma
-        u_l = min(max(b_l + self._noise[0], DRIVE_FLOOR), DRIVE_CEILING)
-        u_r = min(max(b_r + self._noise[1], DRIVE_FLOOR), DRIVE_CEILING)
+        u_l = min(max(b_l + self._noise[0], self._clip_lo), self._clip_hi)
+        u_r = min(max(b_r + self._noise[1], self._clip_lo), self._clip_hi)
         return u_l, u_r
 
     @property
@@ -301,6 +331,8 @@ class ActorCritic:
         g_noise = g_l + g_r
         g_common = 0.0 if self._common_bounded else g_noise
         g_diff = g_l - g_r
+        if self._difference_clipped and not cfg.drive_difference_straight_through:
+            g_diff = 0.0  # the exact gradient: the clipped difference does not depend on w1, w2
         g_l, g_r = 0.5 * (g_common + g_diff), 0.5 * (g_common - g_diff)
         x = self._policy_s1
         # w3's: the exact one (g_l + g_r as recombined, bit for bit the rule before the projection),
@@ -335,47 +367,3 @@ class ActorCritic:
                     lo, hi = cfg.w3_band
                     self.weights[2] = min(max(self.weights[2], lo), hi)
         return delta
-
-
-class PairedDrive:
-    """w3 by paired perturbation (``drive_rule = "paired"``): w3 is held ``drive_dither`` above its
-    value for ``drive_block_s``, then as far below (the order alternates from pair to pair, so a
-    steady drift of the reward cancels over two pairs); each half's mean reward, its first
-    ``drive_settle_s`` left out, gives the slope estimate g = (R+ - R-) / (2 dither) (reward per step
-    per unit of w3), and w3 moves by ``drive_rate`` g, kept in the band [drive_min, drive_max] less
-    ``drive_offset``. A sustained step of the drive is what the crawl answers, seconds later; a fresh
-    draw each step mostly is not (docs/design-choices.md#paired-perturbation-of-w3)."""
-
-    def __init__(self, cfg: LearnerConfig, dt_s: float) -> None:
-        self.cfg = cfg
-        self.block_steps = max(1, round(cfg.drive_block_s / dt_s))
-        self.settle_steps = round(cfg.drive_settle_s / dt_s)
-        self.dither = 0.0
-        """What is added to w3 in the policy's mean now (0 until the actor starts)."""
-        self.pairs = 0
-        """Pairs completed (each one moved w3)."""
-        self._step = 0
-        self._sums = [0.0, 0.0]
-        self._counts = [0, 0]
-        self._first = 1.0  # the sign of the dither in the pair's first half; the second's is minus it
-
-    def learn(self, w3: float, reward: float) -> float:
-        """Take this step's reward (earned with the dither in place) and return w3 after it."""
-        cfg = self.cfg
-        half, k = divmod(self._step, self.block_steps)
-        half %= 2
-        if k >= self.settle_steps:
-            self._sums[half] += reward
-            self._counts[half] += 1
-        self._step += 1
-        if self._step % self.block_steps == 0 and half == 1:
-            first, second = (total / max(n, 1) for total, n in zip(self._sums, self._counts, strict=True))
-            slope = self._first * (first - second) / (2.0 * cfg.drive_dither)  # (R+ - R-) / (2 dither)
-            lo, hi = cfg.w3_band
-            w3 = min(max(w3 + cfg.drive_rate * slope, lo), hi)
-            self.pairs += 1
-            self._sums, self._counts = [0.0, 0.0], [0, 0]
-            self._first = -self._first
-        half = (self._step // self.block_steps) % 2
-        self.dither = (self._first if half == 0 else -self._first) * cfg.drive_dither
-        return w3

@@ -13,6 +13,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, Field, create_model
 
+from snakecpg.learning.config.presets import PRESETS
 from snakecpg.learning.config.run import ConfigError, RunConfig
 from snakecpg.learning.config.schema import patch_model
 from snakecpg.learning.config.validate import merge
@@ -32,7 +33,17 @@ NewRunRequest = create_model(
     "NewRunRequest",
     __base__=patch_model(RunConfig),
     __doc__="Fields of the new run's RunConfig (every one optional, nested tables partial); the "
-    "rest come from the server's config. ``config`` may hold overrides too (nested tables), as before.",
+    "rest come from the server's config. ``preset`` names a config whose overrides come first; "
+    "``config`` may hold overrides too (nested tables), as before.",
+    preset=(
+        Literal[tuple(PRESETS)] | None,  # type: ignore[valid-type]
+        Field(
+            None,
+            description="a named config applied on top of the server's, under ``config`` and the "
+            "fields: a plant (ideal-plant, faithful-plant) or a learner (paper-exact, the paper's "
+            "learner as written; paper-learner, w3 by eq. (8)); configs/NAME.toml",
+        ),
+    ),
     config=(
         dict[str, Any] | None,
         Field(None, description='more overrides as nested tables, e.g. {"learner": {"sigma": 0.06}}'),
@@ -74,7 +85,8 @@ class RunRow(BaseModel):
 async def new_run(body: NewRunRequest, state: State, worker: LiveWorker) -> NewRunReply:  # type: ignore[valid-type]
     """End the current run cleanly (its summary.json is written) and start a new one. Fields not
     given come from the server's config (the paper's by default). Bad fields: 422 naming them."""
-    overrides = merge(body.config or {}, body.model_dump(exclude_unset=True, exclude={"config"}))
+    fields = body.model_dump(exclude_unset=True, exclude={"config", "preset"})
+    overrides = merge(merge(PRESETS[body.preset] if body.preset else {}, body.config or {}), fields)
     try:
         config = state.make_config(overrides)
     except ConfigError as exc:

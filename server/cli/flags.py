@@ -17,6 +17,7 @@ import math
 import re
 import typing
 
+from snakecpg.learning.config.presets import PRESETS, preset_overrides
 from snakecpg.learning.config.run import ConfigError, RunConfig
 from snakecpg.learning.config.schema import ConfigField, config_fields, is_schedule
 from snakecpg.learning.config.validate import from_dict, load_toml, merge, nest
@@ -31,9 +32,12 @@ __all__ = ["CONFIG_DEST", "ConfigError", "DEFAULT_RUNS_DIR", "FLAG_ALIASES"]
 
 
 def config_overrides(args: argparse.Namespace) -> dict:
-    """The overrides of ``--config FILE.toml`` (if any) with the command line's field flags applied
-    on top, as a nested dict (not validated yet)."""
-    data = load_toml(args.config) if getattr(args, "config", None) else {}
+    """The overrides of ``--preset NAME`` (if any), then ``--config FILE.toml``'s on top, then the
+    command line's field flags, as a nested dict (not validated yet)."""
+    name = getattr(args, "preset", None)
+    data = preset_overrides(name) if name else {}
+    if getattr(args, "config", None):
+        data = merge(data, load_toml(args.config))
     flags = {k[len(CONFIG_DEST) :]: v for k, v in vars(args).items() if k.startswith(CONFIG_DEST)}
     return merge(data, nest(flags))
 
@@ -145,7 +149,14 @@ def _default_text(value) -> str:
 def add_config_flags(p: argparse.ArgumentParser) -> None:
     """``--config FILE.toml`` and one flag per config field (``--learner.sigma 0.06``), grouped by
     table, with the field's docstring as its help. Only flags given reach the config."""
-    p.usage = "%(prog)s [options] [--config FILE.toml] [--FIELD VALUE ...]"
+    p.usage = "%(prog)s [options] [--preset NAME] [--config FILE.toml] [--FIELD VALUE ...]"
+    p.add_argument(
+        "--preset",
+        choices=list(PRESETS),
+        help="a named config (configs/NAME.toml, shipped in the package too): the plants "
+        "(ideal-plant, faithful-plant) and learners (paper-exact: the paper's learner as written; "
+        "paper-learner: w3 by eq. (8)); --config and the field flags go on top",
+    )
     p.add_argument("--config", metavar="FILE.toml", help="TOML file with config overrides")
     groups: dict[str, argparse._ArgumentGroup] = {}
     for f in config_fields():
