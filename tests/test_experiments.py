@@ -354,6 +354,9 @@ def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
     """The shipped experiments load, have the run counts their descriptions give, are found by
     name, and ``snakecpg experiment list`` prints each with its count."""
     expected = {
+        "ablation-cumulative": 100,
+        "ablation-leave-one-out": 100,
+        "controls-w3-fixed": 20,
         "aligned-hold": 15,
         "floor-strips": 40,
         "friction-walk": 5,
