@@ -221,7 +221,7 @@ def test_new_run_ends_the_old_one_cleanly(client, running, runs_dir):
 
 
 def test_a_new_run_takes_a_preset_under_its_fields(client, runs_dir):
-    """``preset`` names a config (configs/NAME.toml): the paper's learner as written, here, with a
+    """``preset`` names a config (configs/<name>.toml): the paper's learner as written, here, with a
     field of the body on top of it."""
     from snakecpg.learning.config.presets import PAPER_EXACT
 

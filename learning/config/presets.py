@@ -17,7 +17,7 @@ The learners (docs/design-choices.md#the-papers-learner-as-written):
 * ``"paper-learner"``: the default learner with w3 by eq. (8) instead of the paired rule (the
   default learner before 2026-12-17).
 
-``configs/NAME.toml`` holds each preset's overrides as TOML (tests keep them equal).
+``configs/<name>.toml`` holds each preset's overrides as TOML (tests keep them equal).
 """
 
 from __future__ import annotations

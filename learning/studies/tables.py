@@ -3,7 +3,7 @@ aid (the learner never reads them), drawn beside a run's w3 at the friction it i
 
 Each table is :func:`snakecpg.learning.studies.landscape_seeds.seed_summaries`' best w3 of the mean
 landscape over :data:`TABLE_SEEDS` at :data:`TABLE_FRICTIONS`, steering :data:`TABLE_STEERING`
-(``snakecpg landscape --write-table --config configs/PLANT-plant.toml`` remakes a plant's table; the
+(``snakecpg landscape --write-table --config configs/<plant>-plant.toml`` remakes a plant's table; the
 numbers: docs/results.md#two-plants-the-landscape-of-the-common-drive).
 """
 

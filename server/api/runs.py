@@ -41,7 +41,7 @@ NewRunRequest = create_model(
             None,
             description="a named config applied on top of the server's, under ``config`` and the "
             "fields: a plant (ideal-plant, faithful-plant) or a learner (paper-exact, the paper's "
-            "learner as written; paper-learner, w3 by eq. (8)); configs/NAME.toml",
+            "learner as written; paper-learner, w3 by eq. (8)); configs/<name>.toml",
         ),
     ),
     config=(

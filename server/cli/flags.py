@@ -153,7 +153,7 @@ def add_config_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--preset",
         choices=list(PRESETS),
-        help="a named config (configs/NAME.toml, shipped in the package too): the plants "
+        help="a named config (configs/<name>.toml, shipped in the package too): the plants "
         "(ideal-plant, faithful-plant) and learners (paper-exact: the paper's learner as written; "
         "paper-learner: w3 by eq. (8)); --config and the field flags go on top",
     )

@@ -301,7 +301,7 @@ def _add_landscape(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="remake the shipped table of best w3 across frictions (the page's display aid) of the "
         "plant of the config (--config: configs/ideal-plant.toml or the default, the faithful plant): "
-        "learning/studies/landscape_table_PLANT.json, measured at 3 seeds, 7 frictions, 13 points "
+        "learning/studies/landscape_table_<plant>.json, measured at 3 seeds, 7 frictions, 13 points "
         "(about 49,000 sim s); the other flags but --jobs are not used",
     )
     add_config_flags(p)

@@ -209,7 +209,7 @@ def curve_columns(path: Path, points: int) -> dict[str, Any]:
 
 
 def run_plant(path: Path) -> str:
-    """Which shipped landscape table is the run's (:func:`snakecpg.learning.studies.landscape.table_plant`;
+    """Which shipped landscape table is the run's (:func:`snakecpg.learning.studies.tables.table_plant`;
     "ideal" where its config cannot be read)."""
     try:
         return table_plant(from_record(read_config(path)["config"]))
