@@ -46,7 +46,9 @@ def table_plant(cfg: RunConfig) -> str:
 def shipped_table(plant: str) -> dict[str, Any]:
     """The shipped table of ``plant`` ("ideal" or "faithful"): ``frictions``, ``best_w3`` with its
     ``best_w3_interval`` (the w3 values the seeds cannot rank below the best), ``best_in_band`` (its
-    mean reward per control step), ``command`` and what it was measured with."""
+    mean reward per control step), per friction the landscape itself (``w3``, the grid across the
+    band, and ``mean_reward``, the mean over the seeds at each), ``command`` and what it was
+    measured with."""
     return json.loads(TABLE_FILES[plant].read_text())
 
 
@@ -71,6 +73,8 @@ def table_of(summaries: list[dict[str, Any]], plant: str, command: str) -> dict[
         "best_w3": [round(s["best_w3"], 6) for s in summaries],
         "best_w3_interval": [[round(v, 6) for v in s["best_w3_interval"]] for s in summaries],
         "best_in_band": [round(s["best_reward"], 6) for s in summaries],
+        "w3": [[round(row["w3"], 6) for row in s["rows"]] for s in summaries],
+        "mean_reward": [[round(row["mean_reward"], 6) for row in s["rows"]] for s in summaries],
     }
 
 
@@ -90,3 +94,20 @@ def write_table(plant: str, jobs: int = 2, path: Path | None = None) -> dict[str
     )
     (path or TABLE_FILES[plant]).write_text(json.dumps(table, indent=1) + "\n")
     return table
+
+
+def table_normalised_regret(
+    w3: float, friction: float, plant: str, table: dict[str, Any] | None = None
+) -> float:
+    """The normalised regret of a common drive ``w3`` on ``plant``'s shipped landscape at ``friction``
+    (one of the table's frictions): (best - R(w3)) / (best - worst), R the mean reward interpolated
+    linearly between the grid's points and held at the band's ends; 0 at the best, 1 at the worst.
+    The landscape is the table's (its typical steering, frozen), not the policy's own."""
+    table = table or shipped_table(plant)
+    if friction not in table["frictions"]:
+        raise ValueError(f"friction: the table has {table['frictions']}, got {friction!r}")
+    k = table["frictions"].index(friction)
+    rewards = np.asarray(table["mean_reward"][k])
+    own = float(np.interp(w3, table["w3"][k], rewards))
+    best, worst = float(rewards.max()), float(rewards.min())
+    return (best - own) / (best - worst) if best > worst else 0.0

@@ -345,6 +345,14 @@ def cmd_straddle(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_ablation(args: argparse.Namespace) -> int:
+    from snakecpg.learning.studies.ablation import ablation_rows, format_ablation
+
+    rows = ablation_rows(args.folder)
+    print(json.dumps({"rows": rows}) if args.json else format_ablation(rows))
+    return 0
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from snakecpg.server.app import serve
 

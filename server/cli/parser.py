@@ -12,6 +12,7 @@ from snakecpg.learning.studies.gait import SCAN_COMMON, SCAN_DIFFERENCES, SCAN_F
 from snakecpg.learning.studies.landscape import DEFAULT_POINTS, DEFAULT_SECONDS, DEFAULT_SETTLE_S
 from snakecpg.learning.studies.straddle import ANGLES_DEG, FRICTIONS
 from snakecpg.server.cli.commands import (
+    cmd_ablation,
     cmd_baseline,
     cmd_bench,
     cmd_experiment_list,
@@ -71,6 +72,7 @@ def make_parser() -> argparse.ArgumentParser:
     _add_gait(sub)
     _add_landscape(sub)
     _add_straddle(sub)
+    _add_ablation(sub)
     _add_baseline(sub)
     _add_serve(sub)
     return parser
@@ -331,6 +333,20 @@ def _add_straddle(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help='one JSON object {"rows": [...]} instead of the table')
     add_config_flags(p)
     p.set_defaults(func=cmd_straddle)
+
+
+def _add_ablation(sub: argparse._SubParsersAction) -> None:
+    """``snakecpg ablation``: an ablation experiment's table."""
+    p = sub.add_parser(
+        "ablation",
+        help="an ablation experiment's table (ablation-cumulative, ablation-leave-one-out, "
+        "controls-w3-fixed): per case, the seeds holding the heading, w3, the steering error and the "
+        "normalised regret at each phase's end with 95 %% intervals, and the measured differences "
+        "from the case above",
+    )
+    p.add_argument("folder", metavar="DIR", help="the experiment folder")
+    p.add_argument("--json", action="store_true", help='one JSON object {"rows": [...]} instead of the table')
+    p.set_defaults(func=cmd_ablation)
 
 
 def _add_baseline(sub: argparse._SubParsersAction) -> None:
