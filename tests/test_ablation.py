@@ -30,6 +30,7 @@ def test_the_normalised_regret_is_0_at_the_landscapes_best_and_1_at_its_worst(pl
         table_normalised_regret(0.0, 0.3, plant)
 
 
+@pytest.mark.slow  # 4 runs of 3 s and the command twice: about 9 s
 def test_an_ablation_table_has_a_row_per_case_in_order_and_names_what_differs(tmp_path, snakecpg):
     """Two cases (learning on and off) of 3 s each, friction 1 then 0.1 at 1.5 s, two seeds: a row per
     case in the file's order, per phase the seeds that hold, w3, the error and the normalised regret

@@ -164,14 +164,12 @@ def test_the_ablations_are_built_from_the_families_paper_forms():
     leave = find_experiment("ablation-leave-one-out")
     assert len(leave.runs()) == 100
     for exp in (cumulative, leave):
-        for run in exp.runs():
+        for run in [r for r in exp.runs() if r.params["seed"] == 0]:  # a case's seeds share its learner
             cfg = _leaves(to_dict(exp.config(run).learner))
             changed = {k for k, v in cfg.items() if v != _leaves(to_dict(LearnerConfig()))[k]}
             assert changed <= departures, (run.run_id, changed - departures)
     controls = find_experiment("controls-w3-fixed")
-    w3 = sorted({controls.config(r).learner.initial_weights[2] for r in controls.runs()})
+    learners = [controls.config(r).learner for r in controls.runs() if r.params["seed"] == 0]
     lo, hi = LearnerConfig().w3_band
-    assert w3 == pytest.approx([0.0, hi]) and all(
-        controls.config(r).learner.actor_bias_lr == 0 for r in controls.runs()
-    )
-    assert lo < 0.0
+    assert sorted(le.initial_weights[2] for le in learners) == pytest.approx([0.0, hi])
+    assert all(le.actor_bias_lr == 0 and le.drive_rule == "paper" for le in learners) and lo < 0.0
