@@ -47,10 +47,19 @@ lint: $(TEST_STAMP)
 test: $(TEST_STAMP) lint
 	$(BIN)/python -m pytest -m "$(FAST)"
 
-test-slow: $(TEST_STAMP) $(CHROMIUM)
+# The render tests draw with MuJoCo's offscreen renderer on Mesa's software EGL (MUJOCO_GL=egl).
+MESA_EGL := /usr/share/glvnd/egl_vendor.d/50_mesa.json
+$(MESA_EGL):
+	@if [ "$$(id -u)" = 0 ]; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1-mesa-dri; \
+	else \
+		echo "The render tests need Mesa's EGL: sudo apt-get install libegl1 libgl1-mesa-dri"; exit 1; \
+	fi
+
+test-slow: $(TEST_STAMP) $(CHROMIUM) $(MESA_EGL)
 	$(BIN)/python -m pytest -m "slow or browser"
 
-test-all: $(TEST_STAMP) $(CHROMIUM) lint
+test-all: $(TEST_STAMP) $(CHROMIUM) $(MESA_EGL) lint
 	$(BIN)/python -m pytest
 
 bench: $(RUN_STAMP)

@@ -24,6 +24,11 @@
   ``default_rng(s)``, the very generator a training run of seed ``s`` gives its learner; without a
   seed the first episode takes the config's seed and each later one the previous seed + 1. The plant
   itself draws no random numbers.
+* **Rendering**: ``render_mode="rgb_array"`` makes :meth:`CPGSnakeEnv.render` return the scene now
+  as a (height, width, 3) uint8 frame (``render_size``, default 640 x 480), the camera following the
+  body (:mod:`snakecpg.sim.render`: with no display, ``MUJOCO_GL=egl`` must be set before mujoco is
+  imported); ``metadata["render_fps"]`` is one frame per control interval, so Gymnasium's
+  ``RecordVideo`` plays an episode at the speed it ran.
 * **Run folders**: with ``runs_dir``, each episode writes a run folder with a training run's files
   (metrics.csv, events.jsonl, config.json with ``driver``, summary.json, floor.csv, the pose log),
   which the dashboard lists and its timeline scrubs. The learner's columns (td_error, value,
@@ -62,6 +67,7 @@ from snakecpg.learning.run.states import RunState
 from snakecpg.learning.run.step import StepRecord
 from snakecpg.sim.coupled import NumericalFault
 from snakecpg.sim.floor import Patch, parse_patches
+from snakecpg.sim.render import FrameRenderer, check_size
 
 OBSERVATIONS = ("paper", "learner", "rich")
 RESET_OPTIONS = (
@@ -101,7 +107,7 @@ class CPGSnakeEnv(gym.Env):
     policy's name, config.json's ``driver``; ``plots``: draw the run folder's weights.png and
     trajectory.png when an episode ends, as a training run does."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -110,7 +116,14 @@ class CPGSnakeEnv(gym.Env):
         runs_dir: str | Path | None = None,
         driver: str = "gymnasium",
         plots: bool = True,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (640, 480),
     ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode: None or one of {self.metadata['render_modes']}, not {render_mode!r}"
+            )
+        check_size(*render_size)
         if observation not in OBSERVATIONS:
             raise ValueError(f"observation: one of {', '.join(OBSERVATIONS)}, not {observation!r}")
         if config is None:
@@ -120,6 +133,11 @@ class CPGSnakeEnv(gym.Env):
         elif not isinstance(config, RunConfig):
             raise ConfigError(f"config: a RunConfig or a table of its fields, not {config!r}")
         self.base_config = config
+        self.render_mode = render_mode
+        self.render_size = (int(render_size[0]), int(render_size[1]))
+        """(width, height) of a rendered frame (px)."""
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / config.system.control_interval_s)}
+        self._renderer: FrameRenderer | None = None
         self.observation = observation
         self.runs_dir = None if runs_dir is None else Path(runs_dir)
         self.driver = driver
@@ -154,6 +172,7 @@ class CPGSnakeEnv(gym.Env):
         self.config = cfg
         self.plant = Plant(cfg, runs_dir=self.runs_dir, driver=self.driver, plots=self.plots)
         self.plant.observe()
+        self._close_renderer()  # the new plant has a model of its own
         return self._observation(), self._info()
 
     def step(self, action):
@@ -187,10 +206,30 @@ class CPGSnakeEnv(gym.Env):
         info["interval_features"] = rec.features.copy()
         return self._observation(), float(rec.reward), False, plant.finished, info
 
+    def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"`` the scene now, a (height, width, 3) uint8 frame, the camera
+        following the body's centroid; None without a render mode. Raises
+        :class:`~snakecpg.sim.render.RenderError` where no OpenGL context can be made."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: make the env with render_mode='rgb_array'")
+            return None
+        if self.plant is None:
+            raise gym.error.ResetNeeded("call reset() before render()")
+        system = self.plant.system
+        if self._renderer is None:
+            self._renderer = FrameRenderer(system.model, *self.render_size)
+        return self._renderer.frame(system.data, system.link_positions().mean(axis=0))
+
     def close(self) -> None:
-        """Finish the episode's run folder (its last row and summary.json)."""
+        """Finish the episode's run folder (its last row and summary.json) and free the renderer."""
         self.end_episode()
+        self._close_renderer()
         super().close()
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     def end_episode(self) -> dict[str, Any] | None:
         """Finish the episode now (a running one as stopped) and return its summary (summary.json's);

@@ -1,0 +1,66 @@
+"""Frames of the snake from MuJoCo's offscreen renderer, the camera following it.
+
+Rendering needs an OpenGL context. On a machine without a display that is Mesa's software EGL:
+``MUJOCO_GL=egl`` set before mujoco is first imported (mujoco reads it once), with Debian's
+``libegl1`` and ``libgl1-mesa-dri`` installed (``make test-slow`` installs them); a 640 x 480 frame
+then takes about 20-25 ms of a core. Without a context :class:`FrameRenderer` raises
+:class:`RenderError` saying so.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+MAX_WIDTH_PX, MAX_HEIGHT_PX = 1920, 1080
+"""The largest frame (px): the model's offscreen buffer is enlarged to fit up to it."""
+CAMERA_DISTANCE_M = 1.6
+"""The following camera's distance from the body's centroid (m)."""
+CAMERA_AZIMUTH_DEG, CAMERA_ELEVATION_DEG = -120.0, -35.0
+"""Its direction: behind and to the right of a snake heading along +x, looking down 35 deg."""
+
+
+class RenderError(RuntimeError):
+    """No frame can be rendered here (no OpenGL context), or the size asked is out of range."""
+
+
+def check_size(width_px: int, height_px: int) -> None:
+    """Raise :class:`RenderError` unless 16 <= width <= MAX_WIDTH_PX and 16 <= height <= MAX_HEIGHT_PX."""
+    for name, value, cap in (("width", width_px, MAX_WIDTH_PX), ("height", height_px, MAX_HEIGHT_PX)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or not 16 <= value <= cap:
+            raise RenderError(f"{name}: an integer from 16 to {cap} px, got {value!r}")
+
+
+class FrameRenderer:
+    """RGB frames of ``model``'s scene, ``width_px`` x ``height_px``, from a camera that looks at a
+    point given per frame (the body's centroid) from a fixed distance and direction."""
+
+    def __init__(self, model: mujoco.MjModel, width_px: int = 640, height_px: int = 480) -> None:
+        check_size(width_px, height_px)
+        self.width_px, self.height_px = int(width_px), int(height_px)
+        visual = model.vis.global_
+        visual.offwidth = max(visual.offwidth, self.width_px)
+        visual.offheight = max(visual.offheight, self.height_px)
+        try:
+            self._renderer = mujoco.Renderer(model, self.height_px, self.width_px)
+        except Exception as exc:  # no display and no EGL: mujoco's own error says which library failed
+            raise RenderError(
+                "no OpenGL context to render with: without a display set MUJOCO_GL=egl before mujoco "
+                f"is imported (Debian: apt-get install libegl1 libgl1-mesa-dri) ({exc})"
+            ) from exc
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.distance = CAMERA_DISTANCE_M
+        self.camera.azimuth = CAMERA_AZIMUTH_DEG
+        self.camera.elevation = CAMERA_ELEVATION_DEG
+
+    def frame(self, data: mujoco.MjData, lookat_xy: np.ndarray) -> np.ndarray:
+        """The scene of ``data`` now, the camera looking at ``lookat_xy`` (m) on the floor: an array of
+        shape (height, width, 3), uint8."""
+        self.camera.lookat[:] = (float(lookat_xy[0]), float(lookat_xy[1]), 0.03)
+        self._renderer.update_scene(data, camera=self.camera)
+        return np.array(self._renderer.render(), dtype=np.uint8, copy=True)
+
+    def close(self) -> None:
+        """Free the renderer's context."""
+        self._renderer.close()
