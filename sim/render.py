@@ -54,11 +54,35 @@ class FrameRenderer:
         self.camera.azimuth = CAMERA_AZIMUTH_DEG
         self.camera.elevation = CAMERA_ELEVATION_DEG
 
-    def frame(self, data: mujoco.MjData, lookat_xy: np.ndarray) -> np.ndarray:
-        """The scene of ``data`` now, the camera looking at ``lookat_xy`` (m) on the floor: an array of
-        shape (height, width, 3), uint8."""
+    def frame(
+        self, data: mujoco.MjData, lookat_xy: np.ndarray, extra: list[dict] | None = None
+    ) -> np.ndarray:
+        """The scene of ``data`` now, the camera looking at ``lookat_xy`` (m) on the floor, with the
+        ``extra`` decorations (each ``type`` "box" or "cylinder", ``size`` (MuJoCo's half-sizes, m),
+        ``pos`` (x, y) on the floor (m), ``angle_deg`` about z, ``rgba``): an array of shape
+        (height, width, 3), uint8."""
         self.camera.lookat[:] = (float(lookat_xy[0]), float(lookat_xy[1]), 0.03)
         self._renderer.update_scene(data, camera=self.camera)
+        scene = self._renderer.scene
+        for geom in extra or []:
+            if scene.ngeom >= scene.maxgeom:
+                break
+            kind = mujoco.mjtGeom.mjGEOM_BOX if geom["type"] == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+            size = np.zeros(3)
+            size[: len(geom["size"])] = geom["size"]
+            a = np.radians(geom.get("angle_deg", 0.0))
+            mat = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+            pos = np.array([geom["pos"][0], geom["pos"][1], size[2]])  # resting on the floor
+            mujoco.mjv_initGeom(
+                scene.geoms[scene.ngeom],
+                kind,
+                size,
+                pos,
+                mat.ravel(),
+                np.asarray(geom["rgba"], dtype=np.float32),
+            )
+            scene.geoms[scene.ngeom].emission = 0.5  # lit like a sign, not shaded like the floor
+            scene.ngeom += 1
         return np.array(self._renderer.render(), dtype=np.uint8, copy=True)
 
     def close(self) -> None:

@@ -353,6 +353,23 @@ def cmd_ablation(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_film(args: argparse.Namespace) -> int:
+    """Run the film in a Python of its own: MuJoCo reads MUJOCO_GL once, when first imported (this
+    one has imported it already), and a machine without a display renders through EGL."""
+    import os
+    import subprocess
+    import sys
+
+    argv = [args.run_dir, "--fps", repr(args.fps), "--size", f"{args.size[0]}x{args.size[1]}"]
+    for flag, value in (("--from", args.start_s), ("--to", args.end_s), ("--out", args.out)):
+        if value is not None:
+            argv += [flag, str(value)]
+    argv += [flag for flag, on in (("--quiet", args.quiet), ("--json", args.json)) if on]
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL") or "egl"}
+    done = subprocess.run([sys.executable, "-m", "snakecpg.learning.studies.film", *argv], env=env)
+    return done.returncode
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from snakecpg.server.app import serve
 

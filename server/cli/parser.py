@@ -18,6 +18,7 @@ from snakecpg.server.cli.commands import (
     cmd_experiment_list,
     cmd_experiment_report,
     cmd_experiment_run,
+    cmd_film,
     cmd_gait,
     cmd_landscape,
     cmd_replay,
@@ -73,6 +74,7 @@ def make_parser() -> argparse.ArgumentParser:
     _add_landscape(sub)
     _add_straddle(sub)
     _add_ablation(sub)
+    _add_film(sub)
     _add_baseline(sub)
     _add_serve(sub)
     return parser
@@ -347,6 +349,20 @@ def _add_ablation(sub: argparse._SubParsersAction) -> None:
     p.add_argument("folder", metavar="DIR", help="the experiment folder")
     p.add_argument("--json", action="store_true", help='one JSON object {"rows": [...]} instead of the table')
     p.set_defaults(func=cmd_ablation)
+
+
+def _add_film(sub: argparse._SubParsersAction) -> None:
+    """``snakecpg film``: a run as an mp4."""
+    from snakecpg.learning.studies.film import add_film_arguments
+
+    p = sub.add_parser(
+        "film",
+        help="a run, or a stretch of it, as an mp4: the snake from its pose log (interpolated), the "
+        "floor's patches, the sim time, friction, weights and reward (rendered in a Python of its own "
+        "with MUJOCO_GL=egl unless MUJOCO_GL is set)",
+    )
+    add_film_arguments(p)
+    p.set_defaults(func=cmd_film)
 
 
 def _add_baseline(sub: argparse._SubParsersAction) -> None:

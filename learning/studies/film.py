@@ -1,0 +1,249 @@
+"""``snakecpg film RUN_DIR``: a run, or a stretch of it, as an mp4.
+
+Each frame is the snake at the frame's sim time, from the run's pose log (a record every control
+step, 0.1 s) **interpolated** linearly between the two records around it (every coordinate of the
+logged configuration is continuous: :meth:`snakecpg.learning.record.pose_log.PoseLog.interpolated`),
+rendered by MuJoCo's offscreen renderer (:class:`snakecpg.sim.render.FrameRenderer`, the camera
+following the body's centroid) with the floor's patches on the ground (tinted by friction, as on the
+dashboard) and an overlay of the sim time, the friction under the head, w1, w2, w3 and the reward
+(metrics.csv's row at or before the frame's time). Interpolating rather than re-simulating keeps a
+film of a 3000 s run's last minute from costing its first 2940 s; a frame between two records is a
+blend of poses the snake had, not a simulated state.
+
+Rendering needs an OpenGL context made before mujoco is imported: :func:`main` (``python -m
+snakecpg.learning.studies.film``) is what ``snakecpg film`` runs in a Python of its own with
+``MUJOCO_GL=egl`` unless set otherwise. Frames are encoded with imageio-ffmpeg's ffmpeg (H.264,
+yuv420p, so width and height must be even).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FILM_FILE = "film.mp4"
+"""A run's film, in its folder (``snakecpg film`` writes it there unless ``--out`` says)."""
+MAX_SECONDS = 3600.0
+"""The longest stretch one film may show (sim s)."""
+MAX_FPS = 60
+
+
+class FilmError(ValueError):
+    """A film that cannot be made: no pose log, a stretch outside the run, a bad size or rate."""
+
+
+def _friction_colour(mu: float) -> tuple[float, float, float]:
+    """The dashboard's friction colours: orange at <= 0.1, blue at 1, purple at 10 (log scale)."""
+    stops = [(-1.0, (0.95, 0.55, 0.1)), (0.0, (0.2, 0.45, 0.85)), (1.0, (0.6, 0.25, 0.75))]
+    x = min(max(math.log10(max(mu, 1e-6)), -1.0), 1.0)
+    for (x0, c0), (x1, c1) in zip(stops, stops[1:], strict=False):
+        if x <= x1:
+            a = (x - x0) / (x1 - x0)
+            return tuple(c0[i] + a * (c1[i] - c0[i]) for i in range(3))
+    return stops[-1][1]
+
+
+def check_film(width_px: int, height_px: int, fps: float) -> None:
+    """Raise :class:`FilmError` unless the size is within the renderer's range and even, and the rate
+    in (0, MAX_FPS]."""
+    from snakecpg.sim.render import RenderError, check_size
+
+    try:
+        check_size(width_px, height_px)
+    except RenderError as exc:
+        raise FilmError(f"--size: {exc}") from None
+    if width_px % 2 or height_px % 2:
+        raise FilmError(f"--size: width and height must be even (H.264), got {width_px}x{height_px}")
+    if not (isinstance(fps, int | float) and math.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise FilmError(f"--fps: a number in (0, {MAX_FPS}], got {fps!r}")
+
+
+def film(
+    run_dir: str | Path,
+    out: str | Path | None = None,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    fps: float = 30.0,
+    size: tuple[int, int] = (640, 480),
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Render the run in ``run_dir`` from ``start_s`` to ``end_s`` (sim s; default its whole pose
+    log) at ``fps`` frames per sim second and ``size`` (width, height) px into ``out`` (default the
+    run folder's film.mp4). Returns the film's path, frames, size, stretch and wall time."""
+    import time
+
+    import imageio_ffmpeg
+    import mujoco
+    from PIL import Image, ImageDraw
+    from tqdm import tqdm
+
+    from snakecpg.learning.config.records import from_record
+    from snakecpg.learning.record.files import read_config, read_events, read_metrics
+    from snakecpg.learning.record.pose_log import PoseLog
+    from snakecpg.learning.run.floor import floor_at, floor_history
+    from snakecpg.sim.model import build_mjcf
+    from snakecpg.sim.render import FrameRenderer
+
+    run_dir = Path(run_dir)
+    width, height = size
+    check_film(width, height, fps)
+    if not PoseLog.exists(run_dir):
+        raise FilmError(f"{run_dir}: no pose log (pose.bin): not a run folder, or its run had pose_log off")
+    log = PoseLog(run_dir)
+    times = log.times()
+    if len(times) == 0:
+        raise FilmError(f"{run_dir}: the pose log has no records yet")
+    first, last = float(times[0]), float(times[-1])
+    start = first if start_s is None else float(start_s)
+    end = last if end_s is None else float(end_s)
+    if not (math.isfinite(start) and math.isfinite(end) and first - 1e-9 <= start < end <= last + 1e-9):
+        raise FilmError(
+            f"--from/--to: a stretch inside the run's pose log, {first:g} to {last:g} s, with from < to; "
+            f"got {start:g} to {end:g}"
+        )
+    if end - start > MAX_SECONDS:
+        raise FilmError(f"--from/--to: at most {MAX_SECONDS:g} s in one film, got {end - start:g}")
+    cfg = from_record(read_config(run_dir)["config"])
+    model = mujoco.MjModel.from_xml_string(build_mjcf(cfg.system.model, cfg.system.motor))
+    data = mujoco.MjData(model)
+    links = [
+        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"link_{i}")
+        for i in range(cfg.system.model.n_links)
+    ]
+    metrics = read_metrics(run_dir)
+    history = floor_history(cfg.floor_patches, read_events(run_dir))
+    out_path = Path(out) if out is not None else run_dir / FILM_FILE
+    n_frames = int(math.floor((end - start) * fps + 1e-9)) + 1
+    renderer = FrameRenderer(model, width, height)
+    writer = imageio_ffmpeg.write_frames(
+        str(out_path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+        macro_block_size=1, ffmpeg_log_level="error", output_params=["-crf", "20"],
+    )  # fmt: skip
+    writer.send(None)
+    began = time.perf_counter()
+    try:
+        for k in tqdm(range(n_frames), desc="film", unit="frame", disable=not progress, file=sys.stderr):
+            t = min(start + k / fps, end)
+            _, qpos = log.interpolated(t)
+            data.qpos[:] = qpos
+            mujoco.mj_kinematics(model, data)
+            centroid = data.geom_xpos[links, :2].mean(axis=0)
+            frame = renderer.frame(data, centroid, _patch_geoms(floor_at(history, t)))
+            image = Image.fromarray(frame)
+            _overlay(ImageDraw.Draw(image), metrics, t)
+            writer.send(np.asarray(image, dtype=np.uint8).tobytes())
+    finally:
+        writer.close()
+        renderer.close()
+    return {
+        "path": str(out_path),
+        "frames": n_frames,
+        "size": [width, height],
+        "fps": fps,
+        "from_s": start,
+        "to_s": end,
+        "wall_s": time.perf_counter() - began,
+    }
+
+
+def _patch_geoms(patches: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Thin translucent slabs on the floor, one per patch, tinted by its friction."""
+    out = []
+    for p in patches:
+        rgba = (*_friction_colour(p["friction"]), 0.8)
+        if p["shape"] == "disc":
+            out.append(
+                {
+                    "type": "cylinder",
+                    "size": (p["radius_m"], 0.003),
+                    "pos": (p["x_m"], p["y_m"]),
+                    "rgba": rgba,
+                }
+            )
+        else:
+            out.append(
+                {
+                    "type": "box",
+                    "size": (p["size_x_m"] / 2, p["size_y_m"] / 2, 0.003),
+                    "pos": (p["x_m"], p["y_m"]),
+                    "angle_deg": p["angle_deg"],
+                    "rgba": rgba,
+                }
+            )
+    return out
+
+
+def _overlay(draw: Any, metrics: dict[str, np.ndarray], t_s: float) -> None:
+    """Sim time, friction, w1, w2, w3 and the reward of metrics.csv's row at or before ``t_s``."""
+    ts = metrics["t_s"]
+    i = max(0, int(np.searchsorted(ts, t_s + 1e-9)) - 1) if len(ts) else None
+    lines = [f"t = {t_s:7.1f} s"]
+    if i is not None:
+        row = {name: float(values[i]) for name, values in metrics.items()}
+        lines += [
+            f"floor friction {row['friction']:g}",
+            f"w1 {row['w1']:+.4f}  w2 {row['w2']:+.4f}  w3 {row['w3']:+.3f}",
+            f"reward {row['reward']:+.3f}",
+        ]
+    text = "\n".join(lines)
+    box = draw.multiline_textbbox((8, 6), text)
+    draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(255, 255, 255))
+    draw.multiline_text((8, 6), text, fill=(20, 20, 20))
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"WIDTHxHEIGHT, e.g. 640x480, not {text!r}") from None
+    return w, h
+
+
+def make_parser() -> argparse.ArgumentParser:
+    """The flags of ``snakecpg film`` (the command line parses them too, for its --help)."""
+    p = argparse.ArgumentParser(prog="snakecpg film", description="a run, or a stretch of it, as an mp4")
+    add_film_arguments(p)
+    return p
+
+
+def add_film_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", metavar="RUN_DIR", help="the run folder (with its pose log)")
+    p.add_argument(
+        "--from", dest="start_s", type=float, default=None, help="start (sim s; default the log's first)"
+    )
+    p.add_argument("--to", dest="end_s", type=float, default=None, help="end (sim s; default the log's last)")
+    p.add_argument("--fps", type=float, default=30.0, help=f"frames per sim second (at most {MAX_FPS})")
+    p.add_argument(
+        "--size", type=_size, default=(640, 480), metavar="WxH", help="frame size, even, at most 1920x1080"
+    )
+    p.add_argument("--out", default=None, help=f"the mp4 (default RUN_DIR/{FILM_FILE})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Make the film (run in a Python whose MUJOCO_GL is set before mujoco is imported)."""
+    args = make_parser().parse_args(argv)
+    try:
+        result = film(args.run_dir, args.out, args.start_s, args.end_s, args.fps, args.size, not args.quiet)
+    except (FilmError, OSError) as exc:
+        print(f"snakecpg film: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(
+            f"{result['path']}: {result['frames']} frames, {result['size'][0]}x{result['size'][1]}, "
+            f"{result['from_s']:g}-{result['to_s']:g} s at {result['fps']:g} fps, {result['wall_s']:.1f} s"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""``snakecpg film`` (issue 34, item 1): a stretch of a run as an mp4, read back; and its clear
+errors. Rendering runs in a Python of its own with MUJOCO_GL=egl (Mesa's EGL, which ``make
+test-slow`` installs)."""
+
+import imageio.v3 as iio
+import pytest
+
+from snakecpg.learning.studies.film import FilmError, check_film
+
+pytestmark = pytest.mark.slow  # a run, then a Python with MuJoCo and an EGL context: about 5 s
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A 6 s run whose floor has a strip of ice from x = 2 m (the snake reaches it after about 1.5 s)."""
+    from snakecpg.server.cli import main
+
+    runs = tmp_path_factory.mktemp("film")
+    code = main(
+        ["train", "--duration", "6", "--seed", "0", "--floor-patches", "rect x=4 y=0 w=4 h=20 mu=0.05",
+         "--runs-dir", str(runs), "--quiet", "--no-plots"]
+    )  # fmt: skip
+    assert code == 0
+    (folder,) = runs.iterdir()
+    return folder
+
+
+def test_a_stretch_is_filmed_at_its_rate_and_size_with_the_overlay_and_the_patch(run_dir, snakecpg):
+    out = run_dir / "stretch.mp4"
+    done = snakecpg("film", run_dir, "--from", "1", "--to", "5", "--fps", "10", "--size", "320x240",
+                    "--out", out, "--quiet")  # fmt: skip
+    assert done.returncode == 0
+    frames = iio.imread(out)
+    assert frames.shape == (41, 240, 320, 3)  # 4 s at 10 frames per sim second, both ends included
+    # The overlay: a white box at the top left holding dark text.
+    corner = frames[0, 8:40, 8:80].reshape(-1, 3)
+    assert (corner.min(axis=1) > 200).mean() > 0.5 and (corner.max(axis=1) < 100).any()
+    # On the ice (orange, its friction's colour) late in the stretch, on the plain floor early on.
+    orange = lambda f: ((f[..., 0] > 150) & (f[..., 2] < 80)).mean()  # noqa: E731
+    assert orange(frames[-1]) > 0.3 > orange(frames[0])
+
+
+def film_main(*args) -> int:
+    """``python -m snakecpg.learning.studies.film`` in this process: a bad stretch, size or rate is
+    refused before anything renders."""
+    from snakecpg.learning.studies.film import main
+
+    try:
+        return main([str(a) for a in args])
+    except SystemExit as exc:  # argparse's refusal of a value it cannot parse
+        return int(exc.code)
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--from", "2", "--to", "60"], "a stretch inside the run's pose log"),
+        (["--from", "3", "--to", "2"], "with from < to"),
+        (["--size", "4000x480"], "width: an integer from 16 to 1920"),
+        (["--size", "321x240"], "must be even"),
+        (["--size", "big"], "WIDTHxHEIGHT"),
+        (["--fps", "0"], "--fps: a number in (0, 60]"),
+    ],
+)
+def test_a_bad_stretch_size_or_rate_is_a_clear_error(run_dir, capsys, flags, message):
+    assert film_main(run_dir, *flags, "--quiet") == 2
+    assert message in capsys.readouterr().err
+
+
+def test_a_folder_without_a_pose_log_is_a_clear_error(tmp_path, capsys):
+    assert film_main(tmp_path, "--quiet") == 2
+    assert "no pose log" in capsys.readouterr().err
+    with pytest.raises(FilmError, match="even"):
+        check_film(640, 479, 30)
