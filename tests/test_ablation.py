@@ -63,3 +63,9 @@ def test_an_ablation_table_has_a_row_per_case_in_order_and_names_what_differs(tm
     assert format_ablation(rows) == out.stdout.rstrip("\n")
     out = snakecpg("ablation", str(folder), "--json")
     assert json.loads(out.stdout)["rows"][1]["case"] == "case=frozen"
+    # A case whose runs have not finished (an experiment under way) is a row that says so.
+    for summary in folder.glob("runs/*frozen*/summary.json"):
+        summary.unlink()
+    rows = ablation_rows(folder)
+    assert rows[1]["phases"] == [] and rows[1]["differs_from_previous"] is None
+    assert format_ablation(rows).splitlines()[-1].endswith("| not run |")

@@ -98,7 +98,8 @@ def ablation_rows(folder: str | Path) -> list[dict[str, Any]]:
             row["phases"].append(entry)
         rows.append(row)
     for before, row in zip(rows, rows[1:], strict=False):
-        row["differs_from_previous"] = _differences(before, row)
+        both = before["phases"] and len(before["phases"]) == len(row["phases"])
+        row["differs_from_previous"] = _differences(before, row) if both else None
     return rows
 
 
@@ -126,10 +127,12 @@ def _cell(value: dict[str, Any], digits: int) -> str:
 
 
 def format_ablation(rows: list[dict[str, Any]]) -> str:
-    """The rows as a Markdown table, the last column the measured differences from the row above."""
-    if not rows or not rows[0]["phases"]:
+    """The rows as a Markdown table, the last column the measured differences from the row above (a
+    case without finished runs yet: "not run")."""
+    done = [row for row in rows if row["phases"]]
+    if not done:
         return "(no finished runs)"
-    ends = [f"{p['end_s']:g} s (mu {p['friction']:g})" for p in rows[0]["phases"]]
+    ends = [f"{p['end_s']:g} s (mu {p['friction']:g})" for p in done[0]["phases"]]
     head = ["case", "seeds"]
     for end in ends:
         head += [f"hold {end}", f"w3 {end}", f"error {end} (deg)", f"normalised regret {end}"]
@@ -137,6 +140,9 @@ def format_ablation(rows: list[dict[str, Any]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for k, row in enumerate(rows):
         cells = [row["case"], str(len(row["seeds"]))]
+        if not row["phases"]:
+            lines.append("| " + " | ".join(cells + ["-"] * (4 * len(ends)) + ["not run"]) + " |")
+            continue
         for p in row["phases"]:
             lo, hi = p["held_interval"]
             cells += [
@@ -145,10 +151,10 @@ def format_ablation(rows: list[dict[str, Any]]) -> str:
                 _cell(p["error_deg"], 1).replace("+", ""),
                 _cell(p["normalised_regret"], 2).replace("+", ""),
             ]
-        if k == 0:
+        diff = row.get("differs_from_previous") if k else None
+        if diff is None:
             cells.append("")
         else:
-            diff = row["differs_from_previous"]
             cells.append(", ".join(diff) if diff else "no measured difference")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
