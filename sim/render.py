@@ -20,6 +20,10 @@ CAMERA_AZIMUTH_DEG, CAMERA_ELEVATION_DEG = -120.0, -35.0
 """Its direction: behind and to the right of a snake heading along +x, looking down 35 deg."""
 
 
+GHOST_RGBA = (0.55, 0.75, 1.0, 0.35)
+"""A ghost's colour: pale blue, see-through."""
+
+
 class RenderError(RuntimeError):
     """No frame can be rendered here (no OpenGL context), or the size asked is out of range."""
 
@@ -53,17 +57,31 @@ class FrameRenderer:
         self.camera.distance = CAMERA_DISTANCE_M
         self.camera.azimuth = CAMERA_AZIMUTH_DEG
         self.camera.elevation = CAMERA_ELEVATION_DEG
+        self._option = mujoco.MjvOption()
+        self._perturb = mujoco.MjvPerturb()
 
     def frame(
-        self, data: mujoco.MjData, lookat_xy: np.ndarray, extra: list[dict] | None = None
+        self,
+        data: mujoco.MjData,
+        lookat_xy: np.ndarray,
+        extra: list[dict] | None = None,
+        ghosts: list[tuple[mujoco.MjModel, mujoco.MjData]] | None = None,
     ) -> np.ndarray:
         """The scene of ``data`` now, the camera looking at ``lookat_xy`` (m) on the floor, with the
         ``extra`` decorations (each ``type`` "box" or "cylinder", ``size`` (MuJoCo's half-sizes, m),
-        ``pos`` (x, y) on the floor (m), ``angle_deg`` about z, ``rgba``): an array of shape
-        (height, width, 3), uint8."""
+        ``pos`` (x, y) on the floor (m), ``angle_deg`` about z, ``rgba``) and each ghost's bodies
+        (another model and state, its kinematics computed) drawn translucent in :data:`GHOST_RGBA`:
+        an array of shape (height, width, 3), uint8."""
         self.camera.lookat[:] = (float(lookat_xy[0]), float(lookat_xy[1]), 0.03)
         self._renderer.update_scene(data, camera=self.camera)
         scene = self._renderer.scene
+        for model, ghost in ghosts or []:
+            first = scene.ngeom
+            mujoco.mjv_addGeoms(
+                model, ghost, self._option, self._perturb, mujoco.mjtCatBit.mjCAT_DYNAMIC, scene
+            )
+            for i in range(first, scene.ngeom):
+                scene.geoms[i].rgba[:] = GHOST_RGBA
         for geom in extra or []:
             if scene.ngeom >= scene.maxgeom:
                 break

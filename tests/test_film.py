@@ -3,6 +3,7 @@ errors. Rendering runs in a Python of its own with MUJOCO_GL=egl (Mesa's EGL, wh
 test-slow`` installs)."""
 
 import imageio.v3 as iio
+import numpy as np
 import pytest
 
 from snakecpg.learning.studies.film import FilmError, check_film
@@ -40,6 +41,21 @@ def test_a_stretch_is_filmed_at_its_rate_and_size_with_the_overlay_and_the_patch
     assert orange(frames[-1]) > 0.3 > orange(frames[0])
 
 
+def test_a_ghost_is_drawn_translucent_on_the_same_time_axis(run_dir, snakecpg, tmp_path):
+    """The run as its own ghost: the ghost lies on the snake, pale blue and see-through, so every
+    frame differs from the film without it, bluer where the snake is, and nowhere else."""
+    plain, ghosted = tmp_path / "plain.mp4", tmp_path / "ghosted.mp4"
+    common = ("--from", "1", "--to", "2", "--fps", "10", "--size", "320x240", "--quiet")
+    assert snakecpg("film", run_dir, *common, "--out", plain).returncode == 0
+    assert snakecpg("film", run_dir, *common, "--out", ghosted, "--ghost", run_dir).returncode == 0
+    a, b = iio.imread(plain).astype(int), iio.imread(ghosted).astype(int)
+    assert a.shape == b.shape == (11, 240, 320, 3)
+    changed = np.abs(b - a).max(axis=-1) > 30  # pixels the ghost covers (beyond the codec's noise)
+    assert all(frame.mean() > 0.002 for frame in changed)
+    assert (b - a)[changed][:, 2].mean() > (b - a)[changed][:, 0].mean()  # bluer there
+    assert changed.mean() < 0.2  # the snake's pixels, not the whole frame
+
+
 def film_main(*args) -> int:
     """``python -m snakecpg.learning.studies.film`` in this process: a bad stretch, size or rate is
     refused before anything renders."""
@@ -54,6 +70,7 @@ def film_main(*args) -> int:
 @pytest.mark.parametrize(
     "flags, message",
     [
+        (["--ghost", "/nonexistent"], "--ghost: /nonexistent: no pose log"),
         (["--from", "2", "--to", "60"], "a stretch inside the run's pose log"),
         (["--from", "3", "--to", "2"], "with from < to"),
         (["--size", "4000x480"], "width: an integer from 16 to 1920"),

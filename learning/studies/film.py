@@ -72,10 +72,13 @@ def film(
     fps: float = 30.0,
     size: tuple[int, int] = (640, 480),
     progress: bool = True,
+    ghost: str | Path | None = None,
 ) -> dict[str, Any]:
     """Render the run in ``run_dir`` from ``start_s`` to ``end_s`` (sim s; default its whole pose
     log) at ``fps`` frames per sim second and ``size`` (width, height) px into ``out`` (default the
-    run folder's film.mp4). Returns the film's path, frames, size, stretch and wall time."""
+    run folder's film.mp4), with the run in ``ghost`` (another run folder, if given) drawn translucent
+    on the same time axis where its pose log covers the frame's time. Returns the film's path,
+    frames, size, stretch and wall time."""
     import time
 
     import imageio_ffmpeg
@@ -120,6 +123,26 @@ def film(
     history = floor_history(cfg.floor_patches, read_events(run_dir))
     out_path = Path(out) if out is not None else run_dir / FILM_FILE
     n_frames = int(math.floor((end - start) * fps + 1e-9)) + 1
+    shadow = None
+    if ghost is not None:
+        ghost = Path(ghost)
+        if not PoseLog.exists(ghost):
+            raise FilmError(
+                f"--ghost: {ghost}: no pose log (pose.bin): not a run folder, or its run had pose_log off"
+            )
+        ghost_cfg = from_record(read_config(ghost)["config"])
+        ghost_model = mujoco.MjModel.from_xml_string(
+            build_mjcf(ghost_cfg.system.model, ghost_cfg.system.motor)
+        )
+        ghost_log = PoseLog(ghost)
+        ghost_times = ghost_log.times()
+        shadow = (
+            ghost_model,
+            mujoco.MjData(ghost_model),
+            ghost_log,
+            float(ghost_times[0]),
+            float(ghost_times[-1]),
+        )
     renderer = FrameRenderer(model, width, height)
     writer = imageio_ffmpeg.write_frames(
         str(out_path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
@@ -134,7 +157,13 @@ def film(
             data.qpos[:] = qpos
             mujoco.mj_kinematics(model, data)
             centroid = data.geom_xpos[links, :2].mean(axis=0)
-            frame = renderer.frame(data, centroid, _patch_geoms(floor_at(history, t)))
+            ghosts = []
+            if shadow is not None and shadow[3] - 1e-9 <= t <= shadow[4] + 1e-9:
+                ghost_model, ghost_data, ghost_log, _, _ = shadow
+                ghost_data.qpos[:] = ghost_log.interpolated(t)[1]
+                mujoco.mj_kinematics(ghost_model, ghost_data)
+                ghosts.append((ghost_model, ghost_data))
+            frame = renderer.frame(data, centroid, _patch_geoms(floor_at(history, t)), ghosts)
             image = Image.fromarray(frame)
             _overlay(ImageDraw.Draw(image), metrics, t)
             writer.send(np.asarray(image, dtype=np.uint8).tobytes())
@@ -223,6 +252,9 @@ def add_film_arguments(p: argparse.ArgumentParser) -> None:
         "--size", type=_size, default=(640, 480), metavar="WxH", help="frame size, even, at most 1920x1080"
     )
     p.add_argument("--out", default=None, help=f"the mp4 (default RUN_DIR/{FILM_FILE})")
+    p.add_argument(
+        "--ghost", default=None, metavar="RUN_DIR", help="another run drawn translucent on the same time axis"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
 
@@ -231,7 +263,9 @@ def main(argv: list[str] | None = None) -> int:
     """Make the film (run in a Python whose MUJOCO_GL is set before mujoco is imported)."""
     args = make_parser().parse_args(argv)
     try:
-        result = film(args.run_dir, args.out, args.start_s, args.end_s, args.fps, args.size, not args.quiet)
+        result = film(
+            args.run_dir, args.out, args.start_s, args.end_s, args.fps, args.size, not args.quiet, args.ghost
+        )
     except (FilmError, OSError) as exc:
         print(f"snakecpg film: {exc}", file=sys.stderr)
         return 2

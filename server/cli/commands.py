@@ -361,7 +361,12 @@ def cmd_film(args: argparse.Namespace) -> int:
     import sys
 
     argv = [args.run_dir, "--fps", repr(args.fps), "--size", f"{args.size[0]}x{args.size[1]}"]
-    for flag, value in (("--from", args.start_s), ("--to", args.end_s), ("--out", args.out)):
+    for flag, value in (
+        ("--from", args.start_s),
+        ("--to", args.end_s),
+        ("--out", args.out),
+        ("--ghost", args.ghost),
+    ):
         if value is not None:
             argv += [flag, str(value)]
     argv += [flag for flag, on in (("--quiet", args.quiet), ("--json", args.json)) if on]
