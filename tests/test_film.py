@@ -56,6 +56,45 @@ def test_a_ghost_is_drawn_translucent_on_the_same_time_axis(run_dir, snakecpg, t
     assert changed.mean() < 0.2  # the snake's pixels, not the whole frame
 
 
+def test_a_stretch_gives_the_same_frames_live_finished_and_replayed(run_dir, snakecpg, tmp_path):
+    """The frames before encoding (FilmScene.frame) of one stretch, from the finished run, from the
+    folder as it was while the run went (its logs cut at 4 s, as a live run's are), and from
+    ``snakecpg replay``'s run: the same RGB, bit for bit."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    from snakecpg.learning.record.pose_log import POSE_MAGIC, read_layout
+
+    live = tmp_path / "live"
+    shutil.copytree(run_dir, live)
+    layout = read_layout(live / "pose.bin", POSE_MAGIC)
+    raw = (live / "pose.bin").read_bytes()
+    (live / "pose.bin").write_bytes(raw[: layout.header_bytes + 40 * layout.dtype.itemsize])  # to 4.0 s
+    lines = (live / "metrics.csv").read_text().splitlines(keepends=True)
+    (live / "metrics.csv").write_text("".join(lines[:41]))
+    (live / "summary.json").unlink()
+    assert snakecpg("replay", run_dir, "--runs-dir", tmp_path / "replays").returncode == 0
+    (replayed,) = (tmp_path / "replays").iterdir()
+    folders = {"finished": str(run_dir), "live": str(live), "replayed": str(replayed)}
+    code = f"""
+import json
+from snakecpg.learning.studies.film import FilmScene
+out = {{}}
+for name, folder in {folders!r}.items():
+    scene = FilmScene(folder, (160, 120))
+    out[name] = [scene.frame(t).tobytes().hex() for t in (1.0, 1.55, 3.9)]
+    scene.close()
+print(json.dumps({{"same": out["finished"] == out["live"] == out["replayed"], "n": len(out["live"])}}))
+"""
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == {"same": True, "n": 3}
+
+
 def film_main(*args) -> int:
     """``python -m snakecpg.learning.studies.film`` in this process: a bad stretch, size or rate is
     refused before anything renders."""

@@ -64,6 +64,80 @@ def check_film(width_px: int, height_px: int, fps: float) -> None:
         raise FilmError(f"--fps: a number in (0, {MAX_FPS}], got {fps!r}")
 
 
+class FilmScene:
+    """The frames of one run (and its ghost): :meth:`frame` renders the run at a sim time, as a
+    film shows it (pose, patches, ghost, overlay), before encoding."""
+
+    def __init__(
+        self, run_dir: str | Path, size: tuple[int, int] = (640, 480), ghost: str | Path | None = None
+    ):
+        import mujoco
+
+        from snakecpg.learning.config.records import from_record
+        from snakecpg.learning.record.files import read_config, read_events, read_metrics
+        from snakecpg.learning.run.floor import floor_history
+        from snakecpg.sim.model import build_mjcf
+        from snakecpg.sim.render import FrameRenderer
+
+        self.run_dir = Path(run_dir)
+        self.log, self.first_s, self.last_s = _pose_log(self.run_dir, "")
+        cfg = from_record(read_config(self.run_dir)["config"])
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(cfg.system.model, cfg.system.motor))
+        self.data = mujoco.MjData(self.model)
+        self._links = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"link_{i}")
+            for i in range(cfg.system.model.n_links)
+        ]
+        self.metrics = read_metrics(self.run_dir)
+        self.history = floor_history(cfg.floor_patches, read_events(self.run_dir))
+        self.ghost = None
+        if ghost is not None:
+            ghost_log, first, last = _pose_log(Path(ghost), "--ghost: ")
+            ghost_cfg = from_record(read_config(ghost)["config"])
+            model = mujoco.MjModel.from_xml_string(build_mjcf(ghost_cfg.system.model, ghost_cfg.system.motor))
+            self.ghost = (model, mujoco.MjData(model), ghost_log, first, last)
+        self.renderer = FrameRenderer(self.model, *size)
+
+    def frame(self, t_s: float) -> np.ndarray:
+        """The film's frame at sim time ``t_s``: (height, width, 3) uint8."""
+        import mujoco
+        from PIL import Image, ImageDraw
+
+        from snakecpg.learning.run.floor import floor_at
+
+        self.data.qpos[:] = self.log.interpolated(t_s)[1]
+        mujoco.mj_kinematics(self.model, self.data)
+        centroid = self.data.geom_xpos[self._links, :2].mean(axis=0)
+        ghosts = []
+        if self.ghost is not None and self.ghost[3] - 1e-9 <= t_s <= self.ghost[4] + 1e-9:
+            model, data, log, _, _ = self.ghost
+            data.qpos[:] = log.interpolated(t_s)[1]
+            mujoco.mj_kinematics(model, data)
+            ghosts.append((model, data))
+        rgb = self.renderer.frame(self.data, centroid, _patch_geoms(floor_at(self.history, t_s)), ghosts)
+        image = Image.fromarray(rgb)
+        _overlay(ImageDraw.Draw(image), self.metrics, t_s)
+        return np.asarray(image, dtype=np.uint8)
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _pose_log(run_dir: Path, what: str) -> tuple[Any, float, float]:
+    """The run's pose log and its first and last times; FilmError without one."""
+    from snakecpg.learning.record.pose_log import PoseLog
+
+    if not PoseLog.exists(run_dir):
+        raise FilmError(
+            f"{what}{run_dir}: no pose log (pose.bin): not a run folder, or its run had pose_log off"
+        )
+    log = PoseLog(run_dir)
+    times = log.times()
+    if len(times) == 0:
+        raise FilmError(f"{what}{run_dir}: the pose log has no records yet")
+    return log, float(times[0]), float(times[-1])
+
+
 def film(
     run_dir: str | Path,
     out: str | Path | None = None,
@@ -82,27 +156,12 @@ def film(
     import time
 
     import imageio_ffmpeg
-    import mujoco
-    from PIL import Image, ImageDraw
     from tqdm import tqdm
-
-    from snakecpg.learning.config.records import from_record
-    from snakecpg.learning.record.files import read_config, read_events, read_metrics
-    from snakecpg.learning.record.pose_log import PoseLog
-    from snakecpg.learning.run.floor import floor_at, floor_history
-    from snakecpg.sim.model import build_mjcf
-    from snakecpg.sim.render import FrameRenderer
 
     run_dir = Path(run_dir)
     width, height = size
     check_film(width, height, fps)
-    if not PoseLog.exists(run_dir):
-        raise FilmError(f"{run_dir}: no pose log (pose.bin): not a run folder, or its run had pose_log off")
-    log = PoseLog(run_dir)
-    times = log.times()
-    if len(times) == 0:
-        raise FilmError(f"{run_dir}: the pose log has no records yet")
-    first, last = float(times[0]), float(times[-1])
+    _, first, last = _pose_log(run_dir, "")
     start = first if start_s is None else float(start_s)
     end = last if end_s is None else float(end_s)
     if not (math.isfinite(start) and math.isfinite(end) and first - 1e-9 <= start < end <= last + 1e-9):
@@ -112,38 +171,9 @@ def film(
         )
     if end - start > MAX_SECONDS:
         raise FilmError(f"--from/--to: at most {MAX_SECONDS:g} s in one film, got {end - start:g}")
-    cfg = from_record(read_config(run_dir)["config"])
-    model = mujoco.MjModel.from_xml_string(build_mjcf(cfg.system.model, cfg.system.motor))
-    data = mujoco.MjData(model)
-    links = [
-        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"link_{i}")
-        for i in range(cfg.system.model.n_links)
-    ]
-    metrics = read_metrics(run_dir)
-    history = floor_history(cfg.floor_patches, read_events(run_dir))
+    scene = FilmScene(run_dir, size, ghost)
     out_path = Path(out) if out is not None else run_dir / FILM_FILE
     n_frames = int(math.floor((end - start) * fps + 1e-9)) + 1
-    shadow = None
-    if ghost is not None:
-        ghost = Path(ghost)
-        if not PoseLog.exists(ghost):
-            raise FilmError(
-                f"--ghost: {ghost}: no pose log (pose.bin): not a run folder, or its run had pose_log off"
-            )
-        ghost_cfg = from_record(read_config(ghost)["config"])
-        ghost_model = mujoco.MjModel.from_xml_string(
-            build_mjcf(ghost_cfg.system.model, ghost_cfg.system.motor)
-        )
-        ghost_log = PoseLog(ghost)
-        ghost_times = ghost_log.times()
-        shadow = (
-            ghost_model,
-            mujoco.MjData(ghost_model),
-            ghost_log,
-            float(ghost_times[0]),
-            float(ghost_times[-1]),
-        )
-    renderer = FrameRenderer(model, width, height)
     writer = imageio_ffmpeg.write_frames(
         str(out_path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
         macro_block_size=1, ffmpeg_log_level="error", output_params=["-crf", "20"],
@@ -152,24 +182,10 @@ def film(
     began = time.perf_counter()
     try:
         for k in tqdm(range(n_frames), desc="film", unit="frame", disable=not progress, file=sys.stderr):
-            t = min(start + k / fps, end)
-            _, qpos = log.interpolated(t)
-            data.qpos[:] = qpos
-            mujoco.mj_kinematics(model, data)
-            centroid = data.geom_xpos[links, :2].mean(axis=0)
-            ghosts = []
-            if shadow is not None and shadow[3] - 1e-9 <= t <= shadow[4] + 1e-9:
-                ghost_model, ghost_data, ghost_log, _, _ = shadow
-                ghost_data.qpos[:] = ghost_log.interpolated(t)[1]
-                mujoco.mj_kinematics(ghost_model, ghost_data)
-                ghosts.append((ghost_model, ghost_data))
-            frame = renderer.frame(data, centroid, _patch_geoms(floor_at(history, t)), ghosts)
-            image = Image.fromarray(frame)
-            _overlay(ImageDraw.Draw(image), metrics, t)
-            writer.send(np.asarray(image, dtype=np.uint8).tobytes())
+            writer.send(scene.frame(min(start + k / fps, end)).tobytes())
     finally:
         writer.close()
-        renderer.close()
+        scene.close()
     return {
         "path": str(out_path),
         "frames": n_frames,
