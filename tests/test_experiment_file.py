@@ -273,6 +273,7 @@ SHIPPED_DIGESTS = {
     "ablation-cumulative": (100, "c2f2a7bdc2cad1f8", "f15d740b391aad28", "8a0bac41579baa0c"),
     "ablation-leave-one-out": (100, "d91343782afa07d3", "3fb656fcc757faf1", "5c7277d75cf55ab7"),
     "controls-w3-fixed": (20, "3a45b9c52efdbc04", "3a45b9c52efdbc04", "39cb323de2c64513"),
+    "fig5-gamma": (60, "eb80fd63e27be0a7", "eb80fd63e27be0a7", "74a61c78fd5013b8"),
     "aligned-hold": (15, "35d1f5d567460279", "a7d2f3fe20fd5287", "f54f93af4ee92367"),
     "floor-strips": (40, "b98747151899aee9", "8bcd83b82d15c4cd", "55e8230e5b8f3280"),
     "friction-walk": (5, "17529a513389bc00", "c4af225f83471bd1", "d0fcd6d774e0c14c"),

@@ -357,6 +357,7 @@ def test_every_shipped_experiment_loads_and_is_listed(snakecpg):
         "ablation-cumulative": 100,
         "ablation-leave-one-out": 100,
         "controls-w3-fixed": 20,
+        "fig5-gamma": 60,
         "aligned-hold": 15,
         "floor-strips": 40,
         "friction-walk": 5,
