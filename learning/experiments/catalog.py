@@ -41,9 +41,13 @@ def find_experiment(name_or_path: str) -> Experiment:
 def shipped_twin(experiment: Experiment) -> Experiment | None:
     """The shipped experiment that runs exactly ``experiment``'s runs (same run ids, same configs),
     if one does: ``snakecpg sweep --seeds 5`` is ``sweep-45``, and its folder is the same one."""
-    digest = experiment.digest()
+    ids = [r.run_id for r in experiment.runs()]
+    digest = None
     for path in shipped().values():
         other = load_experiment(path)
+        if [r.run_id for r in other.runs()] != ids:  # cheap: a twin has the same run ids
+            continue
+        digest = digest or experiment.digest()
         if other.digest() == digest:
             return other
     return None
