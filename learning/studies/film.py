@@ -13,7 +13,9 @@ blend of poses the snake had, not a simulated state.
 Rendering needs an OpenGL context made before mujoco is imported: :func:`main` (``python -m
 snakecpg.learning.studies.film``) is what ``snakecpg film`` runs in a Python of its own with
 ``MUJOCO_GL=egl`` unless set otherwise. Frames are encoded with imageio-ffmpeg's ffmpeg (H.264,
-yuv420p, so width and height must be even).
+yuv420p, so width and height must be even; x264's "veryfast" preset, crf 20). Cost: 60 s of a run
+at 30 fps, 640 x 480, 1801 frames in 87 s on this project's idle 2-core machine, 48 ms a frame
+(docs/performance.md#films).
 """
 
 from __future__ import annotations
@@ -176,7 +178,7 @@ def film(
     n_frames = int(math.floor((end - start) * fps + 1e-9)) + 1
     writer = imageio_ffmpeg.write_frames(
         str(out_path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
-        macro_block_size=1, ffmpeg_log_level="error", output_params=["-crf", "20"],
+        macro_block_size=1, ffmpeg_log_level="error", output_params=["-crf", "20", "-preset", "veryfast"],
     )  # fmt: skip
     writer.send(None)
     began = time.perf_counter()
