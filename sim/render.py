@@ -24,6 +24,19 @@ GHOST_RGBA = (0.55, 0.75, 1.0, 0.35)
 """A ghost's colour: pale blue, see-through."""
 
 
+FRICTION_STOPS = ((-1.0, (235, 120, 30)), (0.0, (40, 110, 220)), (1.0, (150, 60, 190)))
+"""The colour of a friction, by log10(friction): orange at 0.1 and below, blue at 1, purple at 10
+(the dashboard's trail and patches, and a film's patches)."""
+
+
+def friction_rgb(mu: np.ndarray | float) -> np.ndarray:
+    """Colours (n, 3) uint8 for friction values ``mu`` (piecewise linear in log10 mu)."""
+    x = np.log10(np.clip(np.atleast_1d(np.asarray(mu, dtype=float)), 1e-3, None))
+    xs = [s[0] for s in FRICTION_STOPS]
+    out = np.stack([np.interp(x, xs, [s[1][c] for s in FRICTION_STOPS]) for c in range(3)], axis=1)
+    return out.astype(np.uint8)
+
+
 class RenderError(RuntimeError):
     """No frame can be rendered here (no OpenGL context), or the size asked is out of range."""
 

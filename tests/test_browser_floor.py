@@ -23,7 +23,7 @@ from snakecpg.server.tools.served import (
     wait_status,
     wait_until,
 )
-from snakecpg.server.viewer.meshes import friction_rgb
+from snakecpg.sim.render import friction_rgb
 
 pytestmark = pytest.mark.browser  # make test-slow (CI's second step)
 

@@ -6,12 +6,12 @@ import pytest
 from snakecpg.server.viewer.meshes import (
     bar_mesh,
     capsule_mesh,
-    friction_rgb,
     mn_bar_layout,
     mn_bar_state,
     wheel_mesh,
 )
 from snakecpg.sim.model import SnakeModelConfig
+from snakecpg.sim.render import friction_rgb
 
 
 def test_friction_colours_distinguish_the_paper_phases():

@@ -40,17 +40,6 @@ class FilmError(ValueError):
     """A film that cannot be made: no pose log, a stretch outside the run, a bad size or rate."""
 
 
-def _friction_colour(mu: float) -> tuple[float, float, float]:
-    """The dashboard's friction colours: orange at <= 0.1, blue at 1, purple at 10 (log scale)."""
-    stops = [(-1.0, (0.95, 0.55, 0.1)), (0.0, (0.2, 0.45, 0.85)), (1.0, (0.6, 0.25, 0.75))]
-    x = min(max(math.log10(max(mu, 1e-6)), -1.0), 1.0)
-    for (x0, c0), (x1, c1) in zip(stops, stops[1:], strict=False):
-        if x <= x1:
-            a = (x - x0) / (x1 - x0)
-            return tuple(c0[i] + a * (c1[i] - c0[i]) for i in range(3))
-    return stops[-1][1]
-
-
 def check_film(width_px: int, height_px: int, fps: float) -> None:
     """Raise :class:`FilmError` unless the size is within the renderer's range and even, and the rate
     in (0, MAX_FPS]."""
@@ -200,10 +189,12 @@ def film(
 
 
 def _patch_geoms(patches: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Thin translucent slabs on the floor, one per patch, tinted by its friction."""
+    """Thin translucent slabs on the floor, one per patch, in its friction's colour (the dashboard's)."""
+    from snakecpg.sim.render import friction_rgb
+
     out = []
     for p in patches:
-        rgba = (*_friction_colour(p["friction"]), 0.8)
+        rgba = (*(friction_rgb(p["friction"])[0] / 255.0), 0.8)
         if p["shape"] == "disc":
             out.append(
                 {

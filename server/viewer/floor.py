@@ -1,6 +1,6 @@
 """The floor's patches in the 3D view: thin, slightly transparent slabs just above the floor (boxes for
 rectangles, cylinders for discs), coloured by friction with the trail's colour map
-(:func:`~snakecpg.server.viewer.meshes.friction_rgb`).
+(:func:`~snakecpg.sim.render.friction_rgb`).
 
 :func:`patch_shapes` says what each patch's node looks like (pure); :class:`FloorPatches` draws a
 floor on one scene, the shared one (the live run's floor) or a browser's own (a run's floor at the
@@ -18,8 +18,9 @@ from typing import Any, Literal
 import numpy as np
 import viser
 
-from snakecpg.server.viewer.meshes import friction_rgb, yaw_wxyz
+from snakecpg.server.viewer.meshes import yaw_wxyz
 from snakecpg.sim.floor import MAX_PATCHES
+from snakecpg.sim.render import friction_rgb
 
 LIVE_ROOT = "/floor_patches"
 """The live floor's nodes hang under this name (shared scene)."""

@@ -1,7 +1,8 @@
 """Meshes and colours of the 3D view: pure functions of the model's dimensions (numpy only).
 
 Link capsules, prism wheels (few sides, so their spin shows), unit boxes for the motoneuron bars,
-the bars' layout along the body, yaw quaternions, and the trail's colour by friction.
+the bars' layout along the body and yaw quaternions (the colour of a friction, for the trail and the
+patches, is :func:`snakecpg.sim.render.friction_rgb`, which films share).
 """
 
 from __future__ import annotations
@@ -27,16 +28,6 @@ LEFT_RGB = np.array([200, 40, 120])
 RIGHT_RGB = np.array([20, 150, 160])
 """Right motoneuron bars: teal."""
 TARGET_RGB = (40, 160, 70)
-FRICTION_STOPS = ((-1.0, (235, 120, 30)), (0.0, (40, 110, 220)), (1.0, (150, 60, 190)))
-"""Trail colour by log10(friction): orange at 0.1 and below, blue at 1, purple at 10."""
-
-
-def friction_rgb(mu: np.ndarray | float) -> np.ndarray:
-    """Trail colours (n, 3) uint8 for friction values ``mu`` (piecewise linear in log10 mu)."""
-    x = np.log10(np.clip(np.atleast_1d(np.asarray(mu, dtype=float)), 1e-3, None))
-    xs = [s[0] for s in FRICTION_STOPS]
-    out = np.stack([np.interp(x, xs, [s[1][c] for s in FRICTION_STOPS]) for c in range(3)], axis=1)
-    return out.astype(np.uint8)
 
 
 def capsule_mesh(length: float, radius: float, n_around: int = 16, n_cap: int = 5) -> tuple:

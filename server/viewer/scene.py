@@ -23,7 +23,6 @@ from snakecpg.server.viewer.meshes import (
     WHEEL_RGB,
     bar_mesh,
     capsule_mesh,
-    friction_rgb,
     mn_bar_layout,
     mn_bar_state,
     quat_mul,
@@ -32,6 +31,7 @@ from snakecpg.server.viewer.meshes import (
     yaw_wxyz,
 )
 from snakecpg.sim.model import SnakeModelConfig
+from snakecpg.sim.render import friction_rgb
 
 GRID_SIZE_M = 8.0
 """Side of the floor grid square, which moves with the snake in whole sections."""
