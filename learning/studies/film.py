@@ -250,6 +250,23 @@ def make_parser() -> argparse.ArgumentParser:
     return p
 
 
+def film_argv(args: argparse.Namespace) -> list[str]:
+    """The command line that parses back to ``args``' film options (what ``snakecpg film`` hands
+    :func:`main` in a Python of its own), read off :func:`make_parser`'s own arguments."""
+    argv: list[str] = []
+    for action in make_parser()._actions:
+        value = getattr(args, action.dest, None)
+        if not action.option_strings:
+            argv.append(str(value))  # the run folder
+        elif isinstance(action, argparse._StoreTrueAction):
+            argv += [action.option_strings[0]] if value else []
+        elif value is not None and action.dest != "help":
+            if isinstance(value, tuple):  # --size
+                value = "x".join(str(v) for v in value)
+            argv += [action.option_strings[0], value if isinstance(value, str) else repr(value)]
+    return argv
+
+
 def add_film_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", metavar="RUN_DIR", help="the run folder (with its pose log)")
     p.add_argument(

@@ -360,16 +360,9 @@ def cmd_film(args: argparse.Namespace) -> int:
     import subprocess
     import sys
 
-    argv = [args.run_dir, "--fps", repr(args.fps), "--size", f"{args.size[0]}x{args.size[1]}"]
-    for flag, value in (
-        ("--from", args.start_s),
-        ("--to", args.end_s),
-        ("--out", args.out),
-        ("--ghost", args.ghost),
-    ):
-        if value is not None:
-            argv += [flag, str(value)]
-    argv += [flag for flag, on in (("--quiet", args.quiet), ("--json", args.json)) if on]
+    from snakecpg.learning.studies.film import film_argv
+
+    argv = film_argv(args)
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL") or "egl"}
     done = subprocess.run([sys.executable, "-m", "snakecpg.learning.studies.film", *argv], env=env)
     return done.returncode
