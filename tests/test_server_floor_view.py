@@ -19,11 +19,12 @@ from snakecpg.learning.run.trainer import Trainer
 from snakecpg.server.live.commands import ChangeFloor
 from snakecpg.server.tools.viewer_probe import ReceiveOnlyViewer, decode_viser_frame
 from snakecpg.server.viewer.floor import LIVE_ROOT, PATCH_OPACITY, patch_shapes
-from snakecpg.server.viewer.meshes import friction_rgb, yaw_wxyz
+from snakecpg.server.viewer.meshes import yaw_wxyz
 from snakecpg.server.viewer.placing import CLICK_SOURCE, ClickPlacer, floor_point
 from snakecpg.server.viewer.viewer import SCRUB_FLOOR_ROOT, ViserViewer
 from snakecpg.server.viewer.views import ViewRegistry, ViewState
 from snakecpg.sim.floor import MAX_PATCH_CENTRE_M, MAX_PATCHES, Patch
+from snakecpg.sim.render import friction_rgb
 
 KEY = "00112233445566778899aabbccddeeff"
 TRAIL_Z_M = 0.002  # server/viewer/scene.py draws the trail at this height
