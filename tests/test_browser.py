@@ -92,22 +92,10 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     small = panel.bounding_box()
     assert small["height"] < 60 and small["width"] * small["height"] < 0.03 * box["width"] * box["height"]
     assert viser.get_by_text("Follow the snake").count() == 0
-    # (A GPU-less browser's WebGL notice may lie over the title until it is closed, or closes itself:
-    # close it if it is there, then click the title, a few times if something still covers it.)
-    from playwright.sync_api import TimeoutError as PlaywrightTimeout
-
-    for _ in range(10):
-        notices = viser.locator(".mantine-Notification-closeButton")
-        if notices.count():
-            try:
-                notices.first.click(timeout=1000)
-            except PlaywrightTimeout:
-                pass  # it closed itself meanwhile
-        try:
-            viser.get_by_text("Connected").first.click(timeout=3000)
-            break
-        except PlaywrightTimeout:
-            continue
+    notices = viser.locator(".mantine-Notification-closeButton")  # a GPU-less browser's WebGL notice
+    while notices.count():
+        notices.first.click()
+    viser.get_by_text("Connected").first.click()
     viser.get_by_text("Follow the snake").first.wait_for()
     run_id = status(base)["run_id"]
     for elsewhere in (run_id, "Friction", "Weights", "Pause"):
