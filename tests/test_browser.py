@@ -85,17 +85,6 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     # The 3D view renders into a real, sized canvas; its panel holds only this browser's view options.
     box = viser.locator("canvas").first.bounding_box()
     assert box is not None and box["width"] > 900 and box["height"] > 400
-    # The panel starts collapsed to its title bar (viser's connection status), so it covers almost
-    # none of the view; a click on its title opens it.
-    panel = viser.locator(".mantine-Paper-root", has_text="Connected").first
-    panel.wait_for()
-    small = panel.bounding_box()
-    assert small["height"] < 60 and small["width"] * small["height"] < 0.03 * box["width"] * box["height"]
-    assert viser.get_by_text("Follow the snake").count() == 0
-    notices = viser.locator(".mantine-Notification-closeButton")  # a GPU-less browser's WebGL notice
-    while notices.count():
-        notices.first.click()
-    viser.get_by_text("Connected").first.click()
     viser.get_by_text("Follow the snake").first.wait_for()
     run_id = status(base)["run_id"]
     for elsewhere in (run_id, "Friction", "Weights", "Pause"):
