@@ -85,6 +85,17 @@ def test_dashboard_renders_and_friction_set_on_the_page_reaches_the_run(browser,
     # The 3D view renders into a real, sized canvas; its panel holds only this browser's view options.
     box = viser.locator("canvas").first.bounding_box()
     assert box is not None and box["width"] > 900 and box["height"] > 400
+    # The panel starts collapsed to its title bar (viser's connection status), so it covers almost
+    # none of the view, in the top-right corner, clear of the notices viser shows top left (a GPU-less
+    # browser's "Software WebGL rendering detected" stays until closed); a click on its title opens it.
+    panel = viser.locator(".mantine-Paper-root", has_text="Connected").first
+    panel.wait_for()
+    small = panel.bounding_box()
+    assert small is not None and small["height"] < 60
+    assert small["width"] * small["height"] < 0.03 * box["width"] * box["height"]
+    assert viser.get_by_text("Follow the snake").count() == 0
+    assert small["x"] > box["x"] + box["width"] / 2
+    viser.get_by_text("Connected").first.click()
     viser.get_by_text("Follow the snake").first.wait_for()
     run_id = status(base)["run_id"]
     for elsewhere in (run_id, "Friction", "Weights", "Pause"):
