@@ -1,10 +1,10 @@
 """viser's side panel: only this browser's view options, so the 3D view keeps its room.
 
 The status, the controls and the curves live on the dashboard page (``web/``), one home each. The
-panel floats in the view's top-right corner, collapsed to its title bar until clicked (so it hides almost none
-of the view), and holds, per browser (``client.gui``): whether the camera follows the snake, and a
-button that puts the camera back. The following itself happens here too,
-called from the worker thread with each frame.
+panel floats in the view's top-right corner (viser's own notices show top left), collapsed to its
+title bar until clicked (so it hides almost none of the view), and holds, per browser
+(``client.gui``): whether the camera follows the snake, and a button that puts the camera back. The
+following itself happens here too, called from the worker thread with each frame.
 
 Each browser's viser view is told apart by the view key in its websocket path
 (``/view/<key>``, :mod:`snakecpg.server.viewer.views`): the page makes one per tab, and ``PUT
@@ -59,7 +59,7 @@ class ViewPanel:
         self._lock = threading.Lock()
         gui = server.gui
         gui.configure_theme(show_share_button=False, show_logo=False, brand_color=(40, 110, 220))
-        gui.main_panel.float(x=-12, y=12, width=PANEL_WIDTH_PX)  # top right: clear of viser's notices (top left)
+        gui.main_panel.float(x=-12, y=12, width=PANEL_WIDTH_PX)  # top right: viser's notices go top left
         gui.main_panel.minimize()  # collapsed to its title bar: the 3D view stays clear until asked
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
