@@ -34,13 +34,14 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from snakecpg.learning.config.run import ConfigError, RunConfig
 from snakecpg.learning.config.validate import from_dict, merge, to_dict
-from snakecpg.server.api import control, experiments, floor, placing, runs, status, timeline
+from snakecpg.server.api import control, experiments, films, floor, ghosts, placing, runs, status, timeline
 from snakecpg.server.api.deps import ServerState
 from snakecpg.server.api.errors import APP_ANSWERS, http_error, validation_error
 from snakecpg.server.live.worker import TrainingWorker
 from snakecpg.server.security import GuardMiddleware
 from snakecpg.server.settings import LOOPBACK_NAMES, TOKEN_ENV, Settings, is_loopback, settings_from_args
 from snakecpg.server.store.experiments import ExperimentProcesses
+from snakecpg.server.store.films import FilmJobs
 from snakecpg.server.store.poses import RunPosesCache
 from snakecpg.server.viewer.views import ViewRegistry
 
@@ -91,9 +92,11 @@ ROUTERS = (
     floor.read_router,  # before the downloads: /api/runs/{run_id}/floor is not a file
     runs.router,
     timeline.router,  # before the downloads: /api/runs/{run_id}/pose is not a file
+    films.router,  # before the downloads: /api/runs/{run_id}/film is not a file
     runs.download_router,
     timeline.views_router,
     placing.router,
+    ghosts.router,
     experiments.router,
     experiments.compare_router,
 )
@@ -171,6 +174,7 @@ def create_app(settings: Settings) -> FastAPI:
             # Joining may take a few seconds (closing the run writes summary.json and the plots).
             await asyncio.to_thread(worker.stop)
             await asyncio.to_thread(shared.experiment_procs.stop_all)
+            await asyncio.to_thread(shared.films.stop_all)
             viser_server.stop()
 
     app = FastAPI(
@@ -189,6 +193,7 @@ def create_app(settings: Settings) -> FastAPI:
         views=ViewRegistry(),
         experiment_procs=ExperimentProcesses(),
         poses=RunPosesCache(size=8),
+        films=FilmJobs(),
     )
     app.state.server = shared
     app.add_exception_handler(RequestValidationError, validation_error)

@@ -5,10 +5,14 @@ the system chromium is used). Without them this test fails and says so; it does 
 Leaves a screenshot in test-output/dashboard.png.
 """
 
+import io
 import json
 import re
 from pathlib import Path
 
+import httpx
+import imageio.v3 as iio
+import numpy as np
 import pytest
 
 from snakecpg.learning.studies.tables import best_w3_at
@@ -355,3 +359,74 @@ def test_the_cpg_tab_shows_each_joints_torque_against_its_motors_limits(browser,
     assert text(page, "#torque-note") == ""
     assert page.locator("#plot-torque canvas").first.is_visible()
     page.close()
+
+
+def test_a_film_made_from_the_page_downloads_as_an_mp4_and_a_ghost_is_drawn_in_the_view(
+    browser, serve, tmp_path
+):
+    """The page's Film form and Ghost select (issue 34, items 2 and 4): a film made from the page end
+    to end (the job, its progress, the download read back as an mp4), and a second run's snake drawn
+    in this browser's 3D view."""
+    from snakecpg.server.tools.served import get_json, wait_until
+
+    runs_dir = tmp_path / "film-runs"
+    proc, base = serve(runs_dir, "--duration-s", "10")
+    wait_status(base, lambda s: s["state"] == "running")
+    post(base, "/api/speed", {"factor": "max"})
+    finished = wait_status(base, lambda s: s["state"] == "finished", 120)["run_id"]
+    post(base, "/api/speed", {"factor": 1})
+    post(base, "/api/runs", {"duration_s": 3000})  # a live run trains beside
+    problems: list[str] = []
+    page, viser = open_dashboard(browser, base, problems)
+
+    # The row's Film button picks the run in the Film form; 2 s at 10 fps, 320 x 240.
+    page.locator(f'#runs-table tr[data-run="{finished}"] button.film').click()
+    assert page.input_value("#film-run") == finished
+    form = page.locator("#film-form")
+    form.locator("input[name='from_s']").fill("2")
+    form.locator("input[name='to_s']").fill("4")
+    form.locator("input[name='fps']").fill("10")
+    form.locator("select[name='size']").select_option("320x240")
+    page.click("#film-start")
+    page.wait_for_function("() => !document.getElementById('film-link').hidden", timeout=120_000)
+    assert text(page, "#film-msg").startswith(f"film of {finished} made: 21 frames")
+    href = page.locator("#film-link").get_attribute("href")
+    assert href == f"/api/runs/{finished}/film.mp4"
+    got = httpx.get(base + href, timeout=30)
+    assert got.status_code == 200 and got.headers["content-type"] == "video/mp4"
+    frames = iio.imread(got.content, extension=".mp4")
+    assert frames.shape == (21, 240, 320, 3)  # 2 s at 10 frames per sim second, both ends included
+    job = get_json(base, f"/api/runs/{finished}/film")
+    assert job["state"] == "finished" and job["frames_done"] == job["frames"] == 21
+    assert not (runs_dir / finished / "film.part.mp4").exists()
+
+    # The ghost: the watched run (held at 5 s) as its own ghost lies on the snake, pale blue and
+    # see-through: the view's pixels change where the snake is, bluer, and nowhere else much.
+    page.locator(f'#runs-table tr[data-run="{finished}"] button.watch').click()
+    page.wait_for_function("() => !tl.live && tl.tEnd === 10")
+    page.locator("#tl-slider").fill("5")
+    page.wait_for_function("() => document.getElementById('tl-info').dataset.t === '5'")
+    page.wait_for_timeout(1500)  # the scrubbed pose reaches the view
+    before = _pixels(page)
+    page.select_option("#ghost-run", finished)
+    key = page.evaluate("tl.key")
+    ghost = wait_until(
+        lambda: get_json(base, f"/api/views/{key}/ghost"), lambda g: g["drawn_t_s"] == 5.0, 30.0
+    )
+    assert ghost["run_id"] == finished and ghost["frames"] >= 1
+    page.wait_for_timeout(1500)  # the ghost's nodes reach the view
+    after = _pixels(page)
+    diff = after - before
+    changed = np.abs(diff).max(axis=-1) > 25
+    assert 0.0005 < changed.mean() < 0.2, changed.mean()  # the snake's pixels, not the whole view
+    assert diff[changed][:, 2].mean() > diff[changed][:, 0].mean()  # bluer there
+    assert "see-through" in text(page, "#ghost-info")
+    assert not problems, problems
+    page.close()
+
+
+def _pixels(page) -> np.ndarray:
+    from PIL import Image
+
+    png = page.locator("#viser").screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=int)

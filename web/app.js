@@ -6,7 +6,7 @@
 const TOKEN_KEY = "snakecpg-token";
 const STATUS_PERIOD_MS = 500;
 const RUNS_PERIOD_MS = 5000;
-const LOG_FILES = ["metrics.csv", "events.jsonl", "config.json", "summary.json", "bundle.zip"];
+const LOG_FILES = ["metrics.csv", "events.jsonl", "config.json", "summary.json", "film.mp4", "bundle.zip"];
 
 const $ = (id) => document.getElementById(id);
 const state = {
@@ -282,6 +282,7 @@ async function refreshRuns() {
     return;
   }
   const tbody = emptyTable("runs-table", rows, "no runs yet");
+  filmRuns(rows);
   if (!rows.length) return;
   for (const r of rows) {
     const tr = document.createElement("tr");
@@ -322,7 +323,16 @@ async function refreshRuns() {
     watch.title = hasPoses ? "replay this run in the 3D view (only in this browser)"
       : "this run has no pose log (written before pose logs existed, or with pose_log off)";
     watch.addEventListener("click", () => watchRun(r.run_id));
-    cell(tr, watch);
+    const filmIt = document.createElement("button");
+    filmIt.type = "button";
+    filmIt.className = "btn btn-small btn-ghost film";
+    filmIt.textContent = "Film";
+    filmIt.disabled = !hasPoses;
+    filmIt.title = "make an mp4 of this run (the Film form, under the table)";
+    filmIt.addEventListener("click", () => pickFilmRun(r.run_id));
+    const buttons = document.createElement("span");
+    buttons.append(watch, " ", filmIt);
+    cell(tr, buttons);
     const links = document.createElement("span");
     links.className = "links";
     for (const name of LOG_FILES) {
@@ -388,5 +398,6 @@ document.addEventListener("DOMContentLoaded", () => {
   setupTimeline();
   setupFloor();
   setupExperiments();
+  setupFilms();
   start();
 });

@@ -24,6 +24,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -138,12 +139,13 @@ def film(
     size: tuple[int, int] = (640, 480),
     progress: bool = True,
     ghost: str | Path | None = None,
+    on_frame: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Render the run in ``run_dir`` from ``start_s`` to ``end_s`` (sim s; default its whole pose
     log) at ``fps`` frames per sim second and ``size`` (width, height) px into ``out`` (default the
     run folder's film.mp4), with the run in ``ghost`` (another run folder, if given) drawn translucent
-    on the same time axis where its pose log covers the frame's time. Returns the film's path,
-    frames, size, stretch and wall time."""
+    on the same time axis where its pose log covers the frame's time; ``on_frame(done, total)`` is
+    called after each frame. Returns the film's path, frames, size, stretch and wall time."""
     import time
 
     import imageio_ffmpeg
@@ -151,20 +153,9 @@ def film(
 
     run_dir = Path(run_dir)
     width, height = size
-    check_film(width, height, fps)
-    _, first, last = _pose_log(run_dir, "")
-    start = first if start_s is None else float(start_s)
-    end = last if end_s is None else float(end_s)
-    if not (math.isfinite(start) and math.isfinite(end) and first - 1e-9 <= start < end <= last + 1e-9):
-        raise FilmError(
-            f"--from/--to: a stretch inside the run's pose log, {first:g} to {last:g} s, with from < to; "
-            f"got {start:g} to {end:g}"
-        )
-    if end - start > MAX_SECONDS:
-        raise FilmError(f"--from/--to: at most {MAX_SECONDS:g} s in one film, got {end - start:g}")
+    start, end, n_frames = film_plan(run_dir, start_s, end_s, fps, size)
     scene = FilmScene(run_dir, size, ghost)
     out_path = Path(out) if out is not None else run_dir / FILM_FILE
-    n_frames = int(math.floor((end - start) * fps + 1e-9)) + 1
     writer = imageio_ffmpeg.write_frames(
         str(out_path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
         macro_block_size=1, ffmpeg_log_level="error", output_params=["-crf", "20", "-preset", "veryfast"],
@@ -174,6 +165,8 @@ def film(
     try:
         for k in tqdm(range(n_frames), desc="film", unit="frame", disable=not progress, file=sys.stderr):
             writer.send(scene.frame(min(start + k / fps, end)).tobytes())
+            if on_frame is not None:
+                on_frame(k + 1, n_frames)
     finally:
         writer.close()
         scene.close()
@@ -186,6 +179,39 @@ def film(
         "to_s": end,
         "wall_s": time.perf_counter() - began,
     }
+
+
+def film_plan(
+    run_dir: str | Path,
+    start_s: float | None,
+    end_s: float | None,
+    fps: float,
+    size: tuple[int, int],
+    max_frames: int | None = None,
+) -> tuple[float, float, int]:
+    """The stretch a film of ``run_dir`` shows, ``(from_s, to_s, frames)``: ``start_s`` and
+    ``end_s`` (sim s; None: the pose log's first and last record) checked to lie inside the pose log
+    in order, at most MAX_SECONDS apart, and the size and rate checked (:func:`check_film`), and the
+    frames at most ``max_frames`` if given; :class:`FilmError` naming the flag otherwise."""
+    width, height = size
+    check_film(width, height, fps)
+    _, first, last = _pose_log(Path(run_dir), "")
+    start = first if start_s is None else float(start_s)
+    end = last if end_s is None else float(end_s)
+    if not (math.isfinite(start) and math.isfinite(end) and first - 1e-9 <= start < end <= last + 1e-9):
+        raise FilmError(
+            f"--from/--to: a stretch inside the run's pose log, {first:g} to {last:g} s, with from < to; "
+            f"got {start:g} to {end:g}"
+        )
+    if end - start > MAX_SECONDS:
+        raise FilmError(f"--from/--to: at most {MAX_SECONDS:g} s in one film, got {end - start:g}")
+    n_frames = int(math.floor((end - start) * fps + 1e-9)) + 1
+    if max_frames is not None and n_frames > max_frames:
+        raise FilmError(
+            f"--from/--to/--fps: at most {max_frames} frames in one film, got {n_frames} "
+            f"({end - start:g} s at {fps:g} fps)"
+        )
+    return start, end, n_frames
 
 
 def _patch_geoms(patches: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -282,7 +308,28 @@ def add_film_arguments(p: argparse.ArgumentParser) -> None:
         "--ghost", default=None, metavar="RUN_DIR", help="another run drawn translucent on the same time axis"
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--progress-json",
+        action="store_true",
+        help='for a program that watches: {"frames_done": K, "frames": N} lines on stdout, twice a second',
+    )
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+
+
+def _progress_lines(period_s: float = 0.5) -> Callable[[int, int], None]:
+    """An ``on_frame`` that prints ``{"frames_done": K, "frames": N}`` lines, one each ``period_s``
+    and one for the last frame."""
+    import time
+
+    last = [-1e9]
+
+    def on_frame(done: int, total: int) -> None:
+        now = time.monotonic()
+        if done == total or now - last[0] >= period_s:
+            last[0] = now
+            print(json.dumps({"frames_done": done, "frames": total}), flush=True)
+
+    return on_frame
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -290,8 +337,9 @@ def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     try:
         result = film(
-            args.run_dir, args.out, args.start_s, args.end_s, args.fps, args.size, not args.quiet, args.ghost
-        )
+            args.run_dir, args.out, args.start_s, args.end_s, args.fps, args.size, not args.quiet, args.ghost,
+            _progress_lines() if args.progress_json else None,
+        )  # fmt: skip
     except (FilmError, OSError) as exc:
         print(f"snakecpg film: {exc}", file=sys.stderr)
         return 2

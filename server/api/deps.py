@@ -28,6 +28,7 @@ from snakecpg.server.live.status import Status
 from snakecpg.server.live.worker import TrainingWorker
 from snakecpg.server.store import runs
 from snakecpg.server.store.experiments import ExperimentProcesses
+from snakecpg.server.store.films import FilmJobs
 from snakecpg.server.store.poses import NoPoseLog, RunPoses, RunPosesCache
 from snakecpg.server.viewer.views import VIEW_KEY_RE, ViewRegistry
 
@@ -46,6 +47,7 @@ class ServerState:
     views: ViewRegistry
     experiment_procs: ExperimentProcesses
     poses: RunPosesCache
+    films: FilmJobs
     worker: TrainingWorker | None = None
     """The training worker; None until the lifespan has started it."""
     viser_port: int | None = None

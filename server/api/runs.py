@@ -113,8 +113,9 @@ download_router = APIRouter(prefix="/api/runs", tags=["runs"])
 """The downloads: its ``/{run_id}/{filename}`` comes after every other ``/api/runs/{run_id}/...``."""
 
 
-DOWNLOADS = (*runs.LOG_FILES, *runs.POSE_FILES, runs.BUNDLE)
-"""What a run's folder serves: its logs, its pose log, and bundle.zip (every file of the folder)."""
+DOWNLOADS = (*runs.LOG_FILES, *runs.POSE_FILES, runs.FILM_FILE, runs.BUNDLE)
+"""What a run's folder serves: its logs, its pose log, its film (``POST /api/runs/{run_id}/film`` makes
+it), and bundle.zip (every file of the folder)."""
 FileName = Annotated[
     Literal[DOWNLOADS],  # type: ignore[valid-type]
     Path(description="one of the run folder's files: " + ", ".join(DOWNLOADS)),
@@ -141,8 +142,8 @@ FileName = Annotated[
 )
 async def download(run_id: RunId, filename: FileName, state: State) -> Response:
     """Download one file of a run folder: metrics.csv, events.jsonl, config.json, summary.json,
-    floor.csv, pose.bin, motoneurons.bin, or bundle.zip (all of them and the figures). 404 for a file
-    the run does not have (yet)."""
+    floor.csv, pose.bin, motoneurons.bin, film.mp4, or bundle.zip (all of them, the figures and the
+    film). 404 for a file the run does not have (yet)."""
     path = find_run(state, run_id)
     live = is_live(state, run_id)
     disposition = {"Content-Disposition": f'attachment; filename="{run_id}-{filename}"'}

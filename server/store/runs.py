@@ -33,6 +33,7 @@ from snakecpg.learning.record.files import (
 )
 from snakecpg.learning.record.pose_log import whole_records
 from snakecpg.learning.run.states import RunState
+from snakecpg.learning.studies.film import FILM_FILE
 from snakecpg.learning.studies.tables import table_plant
 from snakecpg.server.live.status import Status
 
@@ -41,7 +42,7 @@ RUN_ID_RE = re.compile(r"^[0-9A-Za-z_-]{1,64}$")
 # one by one (a live run's cut at their last complete line or record), and bundle.zip holds them all.
 GROWING_FILES = (METRICS_FILE, EVENTS_FILE, FLOOR_FILE)
 """The logs a live run is still appending to: served up to their last complete line."""
-BUNDLE_EXTRAS = PLOT_FILES
+BUNDLE_EXTRAS = (*PLOT_FILES, FILM_FILE)
 BUNDLE = "bundle.zip"
 """The name of the download that holds every file of a run folder."""
 MEDIA_TYPES = {
@@ -52,11 +53,13 @@ MEDIA_TYPES = {
     SUMMARY_FILE: "application/json",
     **dict.fromkeys(POSE_FILES, "application/octet-stream"),
     BUNDLE: "application/zip",
+    FILM_FILE: "video/mp4",
 }
 """The media type each download is served as."""
 DOWNLOAD_SCHEMAS = {
     "application/octet-stream": {"type": "string", "format": "binary"},
     "application/zip": {"type": "string", "format": "binary"},
+    "video/mp4": {"type": "string", "format": "binary"},
     "text/csv": {"type": "string"},
     "application/x-ndjson": {"type": "string"},
     "application/json": {"type": "object"},

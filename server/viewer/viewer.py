@@ -7,7 +7,8 @@ It wires :class:`~snakecpg.server.viewer.scene.SnakeScene` (the shared scene),
 each scrubbing browser's own view of a run's timeline (:mod:`snakecpg.server.viewer.views`), that run's floor
 as it was at the time on show included, into that browser's scene. On a server without a token,
 :meth:`ViserViewer.place_by_click` lets a browser place patches by clicking the floor
-(:mod:`snakecpg.server.viewer.placing`). Every method but that one runs in the worker thread.
+(:mod:`snakecpg.server.viewer.placing`), and a second run's snake as a ghost in the browsers that ask
+for one (:mod:`snakecpg.server.viewer.ghost`). Every method but that one runs in the worker thread.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from snakecpg.server.live.history import TrailBuffer
 from snakecpg.server.live.status import Status
 from snakecpg.server.store.poses import NoPoseLog, RunPoses, RunPosesCache
 from snakecpg.server.viewer.floor import LIVE_ROOT, FloorPatches
+from snakecpg.server.viewer.ghost import GhostSnake
 from snakecpg.server.viewer.panel import ClientView, ViewPanel
 from snakecpg.server.viewer.placing import ClickPlacer
 from snakecpg.server.viewer.scene import SnakeScene
@@ -81,6 +83,9 @@ class ViserViewer:
         self.placer: ClickPlacer | None = None
         """Placing patches by clicking the floor; None (the default, and always with a token): off."""
         self._scrubs: dict[int, _Scrub] = {}
+        self._ghosts: dict[int, GhostSnake] = {}
+        self._live_t: float | None = None
+        """The live run's latest frame's sim time (s)."""
         self._poses = RunPosesCache()
         self.scrub_frames = 0
         """Frames drawn into scrubbing browsers' own scenes so far (all browsers)."""
@@ -91,9 +96,11 @@ class ViserViewer:
 
     def run_started(self, status: Status) -> None:
         self.scene.clear_trail()
+        self._live_t = None
 
     def frame(self, frame: Frame) -> None:
         self.scene.frame(frame)
+        self._live_t = frame.sim_time_s
         self.panel.follow(np.array([*frame.centroid_xy, 0.0]), skip=set(self._scrubs))
 
     def trail(self, trail: TrailBuffer) -> None:
@@ -115,6 +122,8 @@ class ViserViewer:
         views = {v.client.client_id: v for v in self.panel.views()}
         for client_id in [c for c in self._scrubs if c not in views]:
             self._scrubs.pop(client_id)  # the browser left; its scene went with it
+        for client_id in [c for c in self._ghosts if c not in views]:
+            self._ghosts.pop(client_id)
         placer = self.placer
         for client_id, view in views.items():
             if view.key is None:
@@ -125,6 +134,12 @@ class ViserViewer:
                 pass  # a pose log deleted under the server: nothing to draw
             except Exception:  # a browser that just left, or a bug: never stop the others or training
                 log.exception("timeline view of client %s", client_id)
+            try:
+                self._tick_ghost(client_id, view)
+            except PoseLogError:
+                pass
+            except Exception:  # a browser that just left, or a bug
+                log.exception("ghost of client %s", client_id)
             if placer is not None:
                 try:
                     placer.sync(view, live=client_id not in self._scrubs)
@@ -165,6 +180,29 @@ class ViserViewer:
         scrub.frames += 1
         self.scrub_frames += 1
         self.panel.follow_one(view, np.array([*frame.centroid_xy, 0.0]))
+
+    def _tick_ghost(self, client_id: int, view: ClientView) -> None:
+        """Draw (or take away) the ghost view ``view`` asks for, at the time the view shows."""
+        assert view.key is not None
+        wanted = self.views.ghost(view.key)
+        ghost = self._ghosts.get(client_id)
+        if ghost is not None and (wanted is None or wanted.run_dir != ghost.run_dir):
+            self._ghosts.pop(client_id).remove()
+            ghost = None
+        if wanted is None:
+            return
+        try:
+            poses = self._poses.get(wanted.run_dir)
+        except NoPoseLog:
+            return
+        if ghost is None:
+            ghost = self._ghosts[client_id] = GhostSnake(view.client, poses)
+        scrub = self._scrubs.get(client_id)
+        t = scrub.shown_t if scrub is not None else self._live_t
+        before = ghost.frames
+        ghost.show(poses, t)
+        if ghost.frames != before or ghost.shown_t is None:
+            self.views.ghost_drawn(view.key, wanted.run_id, ghost.shown_t)
 
     def _start_scrub(self, client: viser.ClientHandle, client_id: int, poses: RunPoses) -> _Scrub:
         scene = SnakeScene(

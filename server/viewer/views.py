@@ -6,7 +6,8 @@ run, or run R at time t, paused or playing at x1 / x10), :class:`ViewRegistry` k
 viewer (:mod:`snakecpg.server.viewer.viewer`) draws it into that browser's scene only.
 
 ``PUT /api/views/<key>/placing`` sets the patch a click on the floor of that view places (its shape,
-size and friction; :mod:`snakecpg.server.viewer.placing`), kept here too.
+size and friction; :mod:`snakecpg.server.viewer.placing`), and ``PUT /api/views/<key>/ghost`` the run
+drawn translucent beside what the view shows (:mod:`snakecpg.server.viewer.ghost`), kept here too.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ class ViewRegistry:
         self._states: collections.OrderedDict[str, ViewState] = collections.OrderedDict()
         self._connected: collections.Counter[str] = collections.Counter()
         self._placing: collections.OrderedDict[str, dict] = collections.OrderedDict()
+        self._ghosts: collections.OrderedDict[str, Ghost] = collections.OrderedDict()
         self._lock = threading.Lock()
 
     def set(self, state: ViewState) -> ViewState:
@@ -106,6 +108,42 @@ class ViewRegistry:
         with self._lock:
             template = self._placing.get(key)
             return dict(template) if template is not None else None
+
+    def set_ghost(self, key: str, ghost: Ghost | None) -> None:
+        """The run drawn as a ghost in view ``key`` (None: no ghost)."""
+        with self._lock:
+            if ghost is None:
+                self._ghosts.pop(key, None)
+                return
+            self._ghosts[key] = ghost
+            self._ghosts.move_to_end(key)
+            while len(self._ghosts) > self.max_views:
+                self._ghosts.popitem(last=False)
+
+    def ghost(self, key: str) -> Ghost | None:
+        with self._lock:
+            return self._ghosts.get(key)
+
+    def ghost_drawn(self, key: str, run_id: str, t_s: float | None) -> None:
+        """The viewer drew view ``key``'s ghost of ``run_id`` at ``t_s`` (None: hidden)."""
+        with self._lock:
+            ghost = self._ghosts.get(key)
+            if ghost is not None and ghost.run_id == run_id:
+                ghost.drawn_t_s = t_s
+                ghost.frames += t_s is not None
+
+
+@dataclass
+class Ghost:
+    """A view's ghost: the run, and what the viewer last drew of it."""
+
+    run_id: str
+    run_dir: Path
+    drawn_t_s: float | None = None
+    """The sim time the ghost was last drawn at in the view (s); None: not drawn (yet, or hidden
+    because its pose log does not reach the time on show)."""
+    frames: int = 0
+    """How many times the viewer has drawn it."""
 
 
 def view_key_from_path(path: str | None) -> str | None:
