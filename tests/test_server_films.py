@@ -68,8 +68,8 @@ def test_a_film_over_the_frame_cap_or_of_a_run_without_poses_is_refused(client, 
 @pytest.mark.slow  # a Python with MuJoCo and an EGL context renders: about 10 s
 def test_a_film_job_renders_one_at_a_time_is_cancelled_and_downloads_as_mp4(client):
     run_id = client.run_id
-    r = client.post(f"/api/runs/{run_id}/film", json={"from_s": 2.0, "to_s": 4.0, "fps": 10,
-                                                      "width": 320, "height": 240, "ghost": run_id})  # fmt: skip
+    body = {"from_s": 2.0, "to_s": 4.0, "fps": 10, "width": 320, "height": 240, "ghost": run_id}
+    r = client.post(f"/api/runs/{run_id}/film", json=body)
     assert r.status_code == 202 and r.json()["state"] == "rendering" and r.json()["frames"] == 21
     busy = client.post(f"/api/runs/{run_id}/film", json={})
     assert busy.status_code == 409 and "one film renders at a time" in busy.json()["detail"]
