@@ -17,7 +17,8 @@ headless Debian chromium page driven by Playwright, showing the dashboard (and s
 
 ``--load`` measures the training speed under load (:func:`run_load_bench`); ``--experiments`` what
 experiments cost (:mod:`snakecpg.server.tools.bench_experiments`); ``--scrub`` what time travel costs
-(:mod:`snakecpg.server.tools.bench_scrub`).
+(:mod:`snakecpg.server.tools.bench_scrub`); ``--film`` what a film rendering beside the run costs it
+(:mod:`snakecpg.server.tools.bench_film`).
 
 Numbers depend on the machine (and on whatever else it runs): compare ratios from one run.
 """
@@ -266,6 +267,7 @@ if __name__ == "__main__":
     )
     parser.add_argument("--load", action="store_true", help="only the load measurement (about 80 s)")
     parser.add_argument("--scrub", action="store_true", help="only time travel's cost (about 70 s)")
+    parser.add_argument("--film", action="store_true", help="only a film's cost to the run beside it (3 min)")
     parser.add_argument("--experiments", action="store_true", help="only what experiments cost (a few min)")
     parser.add_argument("--run-s", type=float, default=600.0, help="--experiments: sim seconds per run")
     args = parser.parse_args()
@@ -273,6 +275,10 @@ if __name__ == "__main__":
         from snakecpg.server.tools.bench_experiments import run_experiment_bench
 
         print(json.dumps(run_experiment_bench(run_s=args.run_s), indent=2))
+    elif args.film:
+        from snakecpg.server.tools.bench_film import run_film_bench
+
+        print(json.dumps(run_film_bench(), indent=2))
     elif args.scrub:
         from snakecpg.server.tools.bench_scrub import run_scrub_bench
 
