@@ -28,7 +28,9 @@
   as a (height, width, 3) uint8 frame (``render_size``, default 640 x 480), the camera following the
   body (:mod:`snakecpg.sim.render`: with no display, ``MUJOCO_GL=egl`` must be set before mujoco is
   imported); ``metadata["render_fps"]`` is one frame per control interval, so Gymnasium's
-  ``RecordVideo`` plays an episode at the speed it ran.
+  ``RecordVideo`` plays an episode at the speed it ran. ``render_mode="human"`` opens MuJoCo's
+  viewer window and updates it every step, where a display exists (a clear RenderError where none
+  does; not run on this project's display-less machines).
 * **Run folders**: with ``runs_dir``, each episode writes a run folder with a training run's files
   (metrics.csv, events.jsonl, config.json with ``driver``, summary.json, floor.csv, the pose log),
   which the dashboard lists and its timeline scrubs. The learner's columns (td_error, value,
@@ -44,6 +46,7 @@ Importing this module registers the environment (``gymnasium.make("snakecpg/CPGS
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +70,7 @@ from snakecpg.learning.run.states import RunState
 from snakecpg.learning.run.step import StepRecord
 from snakecpg.sim.coupled import NumericalFault
 from snakecpg.sim.floor import Patch, parse_patches
-from snakecpg.sim.render import FrameRenderer, check_size
+from snakecpg.sim.render import FrameRenderer, RenderError, check_size
 
 OBSERVATIONS = ("paper", "learner", "rich")
 RESET_OPTIONS = (
@@ -107,7 +110,7 @@ class CPGSnakeEnv(gym.Env):
     policy's name, config.json's ``driver``; ``plots``: draw the run folder's weights.png and
     trajectory.png when an episode ends, as a training run does."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
 
     def __init__(
         self,
@@ -124,6 +127,12 @@ class CPGSnakeEnv(gym.Env):
                 f"render_mode: None or one of {self.metadata['render_modes']}, not {render_mode!r}"
             )
         check_size(*render_size)
+        if render_mode == "human" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise RenderError(
+                "render_mode 'human' opens MuJoCo's viewer window and needs a display (DISPLAY is unset "
+                "here): use render_mode='rgb_array' for frames, or watch the env in the browser with "
+                "snakecpg.server.viewer.watch.LiveView (docs/gym.md)"
+            )
         if observation not in OBSERVATIONS:
             raise ValueError(f"observation: one of {', '.join(OBSERVATIONS)}, not {observation!r}")
         if config is None:
@@ -138,6 +147,8 @@ class CPGSnakeEnv(gym.Env):
         """(width, height) of a rendered frame (px)."""
         self.metadata = {**self.metadata, "render_fps": round(1.0 / config.system.control_interval_s)}
         self._renderer: FrameRenderer | None = None
+        self._window: Any = None
+        """MuJoCo's passive viewer (render_mode "human"), opened by the first render()."""
         self.observation = observation
         self.runs_dir = None if runs_dir is None else Path(runs_dir)
         self.driver = driver
@@ -204,11 +215,14 @@ class CPGSnakeEnv(gym.Env):
             plant.observe()  # the changes due at the new time: the observation shows them
         info = self._info()
         info["interval_features"] = rec.features.copy()
+        if self.render_mode == "human":
+            self.render()
         return self._observation(), float(rec.reward), False, plant.finished, info
 
     def render(self) -> np.ndarray | None:
         """With ``render_mode="rgb_array"`` the scene now, a (height, width, 3) uint8 frame, the camera
-        following the body's centroid; None without a render mode. Raises
+        following the body's centroid; with "human", MuJoCo's viewer window shows it (opened on the
+        first call; step() calls this itself) and None is returned; None without a render mode. Raises
         :class:`~snakecpg.sim.render.RenderError` where no OpenGL context can be made."""
         if self.render_mode is None:
             gym.logger.warn("render() without a render_mode: make the env with render_mode='rgb_array'")
@@ -216,6 +230,13 @@ class CPGSnakeEnv(gym.Env):
         if self.plant is None:
             raise gym.error.ResetNeeded("call reset() before render()")
         system = self.plant.system
+        if self.render_mode == "human":
+            if self._window is None:
+                import mujoco.viewer
+
+                self._window = mujoco.viewer.launch_passive(system.model, system.data)
+            self._window.sync()
+            return None
         if self._renderer is None:
             self._renderer = FrameRenderer(system.model, *self.render_size)
         return self._renderer.frame(system.data, system.link_positions().mean(axis=0))
@@ -230,6 +251,9 @@ class CPGSnakeEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     def end_episode(self) -> dict[str, Any] | None:
         """Finish the episode now (a running one as stopped) and return its summary (summary.json's);

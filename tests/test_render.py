@@ -85,7 +85,7 @@ def test_record_video_writes_an_episode_of_the_expected_frames(tmp_path):
     assert out["steps"] == 20 and out["frames"] == 21 and out["size"] == [480, 640, 3]
 
 
-def test_without_a_render_mode_render_is_none_and_a_bad_mode_or_size_is_refused():
+def test_without_a_render_mode_render_is_none_and_a_bad_mode_or_size_is_refused(monkeypatch):
     from snakecpg.learning.env import CPGSnakeEnv
     from snakecpg.sim.render import RenderError
 
@@ -94,6 +94,11 @@ def test_without_a_render_mode_render_is_none_and_a_bad_mode_or_size_is_refused(
     assert env.render() is None
     env.close()
     with pytest.raises(ValueError, match="render_mode"):
+        CPGSnakeEnv(render_mode="film")
+    # "human" is a window: without a display, a clear error that names the alternatives.
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(RenderError, match="needs a display.*rgb_array.*LiveView"):
         CPGSnakeEnv(render_mode="human")
     with pytest.raises(RenderError, match="width: an integer from 16 to 1920"):
         CPGSnakeEnv(render_mode="rgb_array", render_size=(4000, 480))
