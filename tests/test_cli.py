@@ -99,6 +99,7 @@ def test_a_non_finite_adaptation_control_is_rejected_before_any_run(tmp_path, sn
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow  # a real (short) benchmark: 4.5 s
 def test_bench_json_has_the_documented_keys(snakecpg):
     out = snakecpg("bench", "--json", "--sim-seconds", "0.5", "--repeats", "1")
     assert out.returncode == 0, out.stderr

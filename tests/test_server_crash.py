@@ -6,10 +6,13 @@ import json
 import signal
 import time
 
+import pytest
+
 from snakecpg.learning.record.files import read_metrics
 from snakecpg.server.tools.served import post, status, wait_status
 
 
+@pytest.mark.slow  # a real server killed and its folder served again: 11 s (the fast suite keeps 3 min)
 def test_sigkill_mid_run_loses_at_most_about_a_second(tmp_path, serve, app_client):
     runs = tmp_path / "runs"
     proc, base = serve(runs)
