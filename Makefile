@@ -57,7 +57,7 @@ $(MESA_EGL):
 	fi
 
 test-slow: $(TEST_STAMP) $(CHROMIUM) $(MESA_EGL)
-	$(BIN)/python -m pytest -m "slow or browser"
+	$(BIN)/python -m pytest -m "slow or browser" --durations=20
 
 test-all: $(TEST_STAMP) $(CHROMIUM) $(MESA_EGL) lint
 	$(BIN)/python -m pytest
