@@ -37,8 +37,26 @@ MAX_SECONDS = 3600.0
 MAX_FPS = 60
 
 
+FLAGS = {"start_s": "--from", "end_s": "--to", "fps": "--fps", "size": "--size", "ghost": "--ghost"}
+"""The flag of each :func:`film` parameter a :class:`FilmError` can be about."""
+
+
 class FilmError(ValueError):
-    """A film that cannot be made: no pose log, a stretch outside the run, a bad size or rate."""
+    """A film that cannot be made: a stretch outside the run, a bad size or rate (or no pose log:
+    :class:`NoPoseLog`). ``fields``: the :func:`film` parameters it is about; ``detail``: what is
+    wrong; ``where``: the run folder it is about, if any. The message is ``"--flag[/--flag]: [where:]
+    detail"``, as the command line says it."""
+
+    def __init__(self, detail: str, fields: tuple[str, ...] = (), where: str = "") -> None:
+        self.detail = detail
+        self.fields = fields
+        flags = "/".join(FLAGS[f] for f in fields)
+        super().__init__(": ".join(part for part in (flags, where, detail) if part))
+
+
+class NoPoseLog(FilmError):
+    """The run folder (``where``; the ghost's if ``fields`` is ("ghost",)) has no pose log, or no
+    record in it yet."""
 
 
 def check_film(width_px: int, height_px: int, fps: float) -> None:
@@ -49,11 +67,11 @@ def check_film(width_px: int, height_px: int, fps: float) -> None:
     try:
         check_size(width_px, height_px)
     except RenderError as exc:
-        raise FilmError(f"--size: {exc}") from None
+        raise FilmError(str(exc), ("size",)) from None
     if width_px % 2 or height_px % 2:
-        raise FilmError(f"--size: width and height must be even (H.264), got {width_px}x{height_px}")
+        raise FilmError(f"width and height must be even (H.264), got {width_px}x{height_px}", ("size",))
     if not (isinstance(fps, int | float) and math.isfinite(fps) and 0 < fps <= MAX_FPS):
-        raise FilmError(f"--fps: a number in (0, {MAX_FPS}], got {fps!r}")
+        raise FilmError(f"a number in (0, {MAX_FPS}], got {fps!r}", ("fps",))
 
 
 class FilmScene:
@@ -72,7 +90,7 @@ class FilmScene:
         from snakecpg.sim.render import FrameRenderer
 
         self.run_dir = Path(run_dir)
-        self.log, self.first_s, self.last_s = _pose_log(self.run_dir, "")
+        self.log, self.first_s, self.last_s = _pose_log(self.run_dir)
         cfg = from_record(read_config(self.run_dir)["config"])
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(cfg.system.model, cfg.system.motor))
         self.data = mujoco.MjData(self.model)
@@ -84,7 +102,7 @@ class FilmScene:
         self.history = floor_history(cfg.floor_patches, read_events(self.run_dir))
         self.ghost = None
         if ghost is not None:
-            ghost_log, first, last = _pose_log(Path(ghost), "--ghost: ")
+            ghost_log, first, last = _pose_log(Path(ghost), ("ghost",))
             ghost_cfg = from_record(read_config(ghost)["config"])
             model = mujoco.MjModel.from_xml_string(build_mjcf(ghost_cfg.system.model, ghost_cfg.system.motor))
             self.ghost = (model, mujoco.MjData(model), ghost_log, first, last)
@@ -115,18 +133,18 @@ class FilmScene:
         self.renderer.close()
 
 
-def _pose_log(run_dir: Path, what: str) -> tuple[Any, float, float]:
-    """The run's pose log and its first and last times; FilmError without one."""
+def _pose_log(run_dir: Path, fields: tuple[str, ...] = ()) -> tuple[Any, float, float]:
+    """The run's pose log and its first and last times; :class:`NoPoseLog` without one (``fields``:
+    ("ghost",) for the ghost's folder)."""
     from snakecpg.learning.record.pose_log import PoseLog
 
     if not PoseLog.exists(run_dir):
-        raise FilmError(
-            f"{what}{run_dir}: no pose log (pose.bin): not a run folder, or its run had pose_log off"
-        )
+        detail = "no pose log (pose.bin): not a run folder, or its run had pose_log off"
+        raise NoPoseLog(detail, fields, str(run_dir))
     log = PoseLog(run_dir)
     times = log.times()
     if len(times) == 0:
-        raise FilmError(f"{what}{run_dir}: the pose log has no records yet")
+        raise NoPoseLog("the pose log has no records yet", fields, str(run_dir))
     return log, float(times[0]), float(times[-1])
 
 
@@ -195,21 +213,22 @@ def film_plan(
     frames at most ``max_frames`` if given; :class:`FilmError` naming the flag otherwise."""
     width, height = size
     check_film(width, height, fps)
-    _, first, last = _pose_log(Path(run_dir), "")
+    _, first, last = _pose_log(Path(run_dir))
     start = first if start_s is None else float(start_s)
     end = last if end_s is None else float(end_s)
     if not (math.isfinite(start) and math.isfinite(end) and first - 1e-9 <= start < end <= last + 1e-9):
         raise FilmError(
-            f"--from/--to: a stretch inside the run's pose log, {first:g} to {last:g} s, with from < to; "
-            f"got {start:g} to {end:g}"
+            f"a stretch inside the run's pose log, {first:g} to {last:g} s, with from < to; "
+            f"got {start:g} to {end:g}",
+            ("start_s", "end_s"),
         )
     if end - start > MAX_SECONDS:
-        raise FilmError(f"--from/--to: at most {MAX_SECONDS:g} s in one film, got {end - start:g}")
+        raise FilmError(f"at most {MAX_SECONDS:g} s in one film, got {end - start:g}", ("start_s", "end_s"))
     n_frames = int(math.floor((end - start) * fps + 1e-9)) + 1
     if max_frames is not None and n_frames > max_frames:
         raise FilmError(
-            f"--from/--to/--fps: at most {max_frames} frames in one film, got {n_frames} "
-            f"({end - start:g} s at {fps:g} fps)"
+            f"at most {max_frames} frames in one film, got {n_frames} ({end - start:g} s at {fps:g} fps)",
+            ("start_s", "end_s", "fps"),
         )
     return start, end, n_frames
 
@@ -289,8 +308,17 @@ def film_argv(args: argparse.Namespace) -> list[str]:
         elif value is not None and action.dest != "help":
             if isinstance(value, tuple):  # --size
                 value = "x".join(str(v) for v in value)
-            argv += [action.option_strings[0], value if isinstance(value, str) else repr(value)]
+            argv += [action.option_strings[0], repr(value) if isinstance(value, float) else str(value)]
     return argv
+
+
+def film_process(argv: list[str]) -> tuple[list[str], dict[str, str]]:
+    """The command and environment that run :func:`main` with ``argv`` in a Python of its own:
+    MuJoCo reads MUJOCO_GL once, when first imported, so it is set there (EGL unless set already)."""
+    import os
+
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL") or "egl"}
+    return [sys.executable, "-m", "snakecpg.learning.studies.film", *argv], env
 
 
 def add_film_arguments(p: argparse.ArgumentParser) -> None:

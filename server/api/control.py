@@ -15,7 +15,7 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
 from snakecpg.learning.config.run import Friction
-from snakecpg.server.api.deps import LiveWorker, State, TokenChecked
+from snakecpg.server.api.deps import LiveWorker, State, StrictFinite, TokenChecked
 from snakecpg.server.api.errors import WRITE_ANSWERS, answers
 from snakecpg.server.api.status import live_status
 from snakecpg.server.live.commands import (
@@ -39,8 +39,6 @@ router = APIRouter(
     dependencies=[TokenChecked],
     responses={**answers(401, 409, 503), **WRITE_ANSWERS},
 )
-
-StrictFinite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 
 
 class FrictionRequest(BaseModel):

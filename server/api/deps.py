@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 from fastapi import Depends, HTTPException, Request
 from fastapi import Path as PathParam
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from pydantic import Field
 
 from snakecpg.learning.config.run import RunConfig
 from snakecpg.server.live.status import Status
@@ -88,6 +89,8 @@ def live_worker(state: State) -> TrainingWorker:
 AnyWorker = Annotated[TrainingWorker, Depends(any_worker)]
 LiveWorker = Annotated[TrainingWorker, Depends(live_worker)]
 
+StrictFinite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+"""A request's number: a JSON number (not a string), finite (every route's NaN/inf check)."""
 RUN_ID_PATTERN = runs.RUN_ID_RE.pattern
 """A run's or an experiment's id as the server accepts it (its folder's name)."""
 RunId = Annotated[

@@ -15,16 +15,23 @@ from fastapi import APIRouter, HTTPException
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
-from snakecpg.learning.studies.film import FILM_FILE, MAX_FPS, FilmError, film_plan
-from snakecpg.server.api.deps import RUN_ID_PATTERN, RunId, ServerState, State, TokenChecked, find_run
+from snakecpg.learning.studies.film import FILM_FILE, MAX_FPS, FilmError, NoPoseLog, film_plan
+from snakecpg.server.api.deps import (
+    RUN_ID_PATTERN,
+    RunId,
+    ServerState,
+    State,
+    StrictFinite,
+    TokenChecked,
+    find_run,
+)
 from snakecpg.server.api.errors import WRITE_ANSWERS, answers, unprocessable
 from snakecpg.server.store.films import MAX_JOB_FRAMES, FilmBusy, FilmJob, FilmState
 
 router = APIRouter(prefix="/api/runs", tags=["runs", "films"])
 
-StrictFinite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-FLAG_FIELDS = {"--from": "from_s", "--to": "to_s", "--fps": "fps", "--size": "width"}
-"""The film command's flags, as this API's fields (in the film module's messages)."""
+API_FIELDS = {"start_s": "from_s", "end_s": "to_s", "fps": "fps", "size": "width", "ghost": "ghost"}
+""":func:`snakecpg.learning.studies.film.film`'s parameters (a FilmError's ``fields``), as this API's."""
 
 
 class FilmRequest(BaseModel):
@@ -101,14 +108,12 @@ async def start_film(run_id: RunId, body: FilmRequest, state: State) -> FilmRepl
         start, end, frames = await run_in_threadpool(
             film_plan, run_dir, body.from_s, body.to_s, body.fps, (body.width, body.height), MAX_JOB_FRAMES
         )
+    except NoPoseLog as exc:
+        raise HTTPException(409, exc.detail) from None  # (not the server's path of the folder)
     except FilmError as exc:
-        message = str(exc)
-        if "no pose log" in message or "no records" in message:
-            raise HTTPException(409, message.split(": ", 1)[-1]) from None
-        flags, _, text = message.partition(": ")
-        names = [FLAG_FIELDS.get(flag, flag) for flag in flags.replace("/--", " --").split()]
+        names = [API_FIELDS[f] for f in exc.fields]
         more = f"with {' and '.join(names[1:])}: " if len(names) > 1 else ""
-        raise unprocessable(["body", names[0]], more + text) from None
+        raise unprocessable(["body", names[0]], more + exc.detail) from None
     request = body.model_dump() | {"from_s": start, "to_s": end}
     try:
         job = state.films.start(run_id, run_dir, request, frames, ghost_dir)

@@ -22,6 +22,7 @@ from snakecpg.server.api.deps import (
     RunId,
     ServerState,
     State,
+    StrictFinite,
     ViewKey,
     find_run,
     is_live,
@@ -37,8 +38,6 @@ router = APIRouter(prefix="/api/runs", tags=["runs"])
 """A run's timeline: its routes are tagged both runs and timeline."""
 VIEWS_PREFIX = "/api/views/"
 views_router = APIRouter(prefix="/api/views", tags=["timeline"])
-
-StrictFinite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 
 
 class Placement(BaseModel):

@@ -354,18 +354,14 @@ def cmd_ablation(args: argparse.Namespace) -> int:
 
 
 def cmd_film(args: argparse.Namespace) -> int:
-    """Run the film in a Python of its own: MuJoCo reads MUJOCO_GL once, when first imported (this
-    one has imported it already), and a machine without a display renders through EGL."""
-    import os
+    """Run the film in a Python of its own (:func:`snakecpg.learning.studies.film.film_process`: this
+    one has imported MuJoCo already, and a machine without a display renders through EGL)."""
     import subprocess
-    import sys
 
-    from snakecpg.learning.studies.film import film_argv
+    from snakecpg.learning.studies.film import film_argv, film_process
 
-    argv = film_argv(args)
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL") or "egl"}
-    done = subprocess.run([sys.executable, "-m", "snakecpg.learning.studies.film", *argv], env=env)
-    return done.returncode
+    cmd, env = film_process(film_argv(args))
+    return subprocess.run(cmd, env=env).returncode
 
 
 def cmd_serve(args: argparse.Namespace) -> int:

@@ -13,12 +13,12 @@ time in the whole server (each one is a core on this project's 2-core machines);
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import shutil
 import signal
 import subprocess
-import sys
 import threading
 import time
 from collections import deque
@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from snakecpg.learning.studies.film import FILM_FILE
+from snakecpg.learning.studies.film import FILM_FILE, film_argv, film_process
 
 FILM_PART_FILE = "film.part.mp4"
 """The film being rendered, in the run's folder; renamed film.mp4 when whole."""
@@ -70,20 +70,14 @@ class FilmJobs:
     """The film jobs of this server, the latest per run; at most one rendering at a time.
     Thread-safe (API handlers start and read jobs, a reader thread per job follows its process)."""
 
-    def __init__(self, nice: int = 10, python: str | None = None) -> None:
+    def __init__(self, nice: int = 10) -> None:
         self.nice = nice
-        self.python = python or sys.executable
         self._jobs: dict[str, FilmJob] = {}
         self._lock = threading.Lock()
 
     def get(self, run_id: str) -> FilmJob | None:
         with self._lock:
             return self._jobs.get(run_id)
-
-    def rendering(self) -> FilmJob | None:
-        """The job rendering now, if any."""
-        with self._lock:
-            return next((j for j in self._jobs.values() if j.state == "rendering"), None)
 
     def start(
         self,
@@ -95,22 +89,16 @@ class FilmJobs:
     ) -> FilmJob:
         """Start rendering ``request`` (checked already: :func:`snakecpg.learning.studies.film.film_plan`)
         of the run in ``run_dir``; FilmBusy if a film renders now."""
-        argv = [
-            str(run_dir),
-            "--from", repr(float(request["from_s"])),
-            "--to", repr(float(request["to_s"])),
-            "--fps", repr(float(request["fps"])),
-            "--size", f"{int(request['width'])}x{int(request['height'])}",
-            "--out", str(run_dir / FILM_PART_FILE),
-            "--quiet", "--progress-json", "--json",
-        ]  # fmt: skip
-        if ghost_dir is not None:
-            argv += ["--ghost", str(ghost_dir)]
-        cmd = [self.python, "-m", "snakecpg.learning.studies.film", *argv]
+        args = argparse.Namespace(
+            run_dir=run_dir, start_s=float(request["from_s"]), end_s=float(request["to_s"]),
+            fps=float(request["fps"]), size=(int(request["width"]), int(request["height"])),
+            out=str(run_dir / FILM_PART_FILE), ghost=ghost_dir, quiet=True, progress_json=True, json=True,
+        )  # fmt: skip
+        cmd, env = film_process(film_argv(args))
         nice = shutil.which("nice")
         if nice is not None and self.nice:
             cmd = [nice, "-n", str(self.nice), *cmd]
-        env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL") or "egl", "LP_NUM_THREADS": "1"}
+        env["LP_NUM_THREADS"] = "1"
         with self._lock:
             busy = next((j for j in self._jobs.values() if j.state == "rendering"), None)
             if busy is not None:
