@@ -12,17 +12,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import viser
 
 from snakecpg.server.live.frames import make_frame
 from snakecpg.server.store.poses import RunPoses
-from snakecpg.server.viewer.meshes import capsule_mesh, quat_mul, wheel_mesh, wheel_mesh_tilts
+from snakecpg.server.viewer.scene import BodyMeshes
+from snakecpg.sim.render import GHOST_RGBA
 
 GHOST_ROOT = "/ghost"
-GHOST_RGB = (120, 170, 255)
-GHOST_OPACITY = 0.45
-GHOST_INFLATE = 1.3
+GHOST_RGB = tuple(round(255 * c) for c in GHOST_RGBA[:3])
+GHOST_OPACITY = GHOST_RGBA[3]
+"""A film's ghost colour and opacity (:data:`snakecpg.sim.render.GHOST_RGBA`)."""
+GHOST_THICKNESS = 1.3
 """The ghost's links and wheels are this much thicker than the snake's, so a ghost lying on the snake
 (the same run, or two runs that agree) shows as a shell around it rather than hiding in its depth."""
 
@@ -33,57 +34,36 @@ class GhostSnake:
     def __init__(self, client: viser.ClientHandle, poses: RunPoses) -> None:
         self.run_dir: Path = poses.run_dir
         self.run_id = poses.run_id
-        m = poses.model_cfg
-        n = m.n_links
-        scene = client.scene
-        self.root = scene.add_frame(GHOST_ROOT, show_axes=False, visible=False)
-        identity = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 1))
-        verts, faces = capsule_mesh(m.link_length_m, GHOST_INFLATE * m.link_radius_m)
-        self.links = scene.add_batched_meshes_simple(
-            f"{GHOST_ROOT}/links", verts, faces,
-            batched_wxyzs=identity, batched_positions=np.zeros((n, 3)), batched_colors=GHOST_RGB,
-            opacity=GHOST_OPACITY, cast_shadow=False, receive_shadow=False, lod="off",
-        )  # fmt: skip
-        verts, faces = wheel_mesh(
-            GHOST_INFLATE * m.wheel_radius_m, GHOST_INFLATE * max(2 * m.wheel_width_m, 0.01)
+        self.root = client.scene.add_frame(GHOST_ROOT, show_axes=False, visible=False)
+        self.body = BodyMeshes(
+            client.scene, GHOST_ROOT, poses.model_cfg, GHOST_RGB, GHOST_RGB, GHOST_OPACITY, GHOST_THICKNESS
         )
-        self._wheel_tilts = wheel_mesh_tilts(m)
-        self.wheels = scene.add_batched_meshes_simple(
-            f"{GHOST_ROOT}/wheels", verts, faces,
-            batched_wxyzs=np.tile(identity[:1], (2 * n, 1)), batched_positions=np.zeros((2 * n, 3)),
-            batched_colors=GHOST_RGB, opacity=GHOST_OPACITY, flat_shading=True, cast_shadow=False,
-            receive_shadow=False, lod="off",
-        )  # fmt: skip
-        self._n = n
         self._client = client
         self.shown_t: float | None = None
         """The ghost's time on show (s); None while hidden."""
-        self.frames = 0
 
-    def show(self, poses: RunPoses, t_s: float | None) -> None:
-        """Put the ghost where its run was at ``t_s`` (None, or outside its pose log: hidden)."""
+    def show(self, poses: RunPoses, t_s: float | None) -> bool:
+        """Put the ghost where its run was at ``t_s`` (None, or outside its pose log: hidden).
+        Whether that changed what is drawn."""
+        if t_s is not None and t_s == self.shown_t:
+            return False
         t_range = poses.time_range()
         if t_s is None or t_range is None or not (t_range[0] - 1e-9 <= t_s <= t_range[1] + 1e-9):
-            if self.shown_t is not None:
-                self.root.visible = False
-                self.shown_t = None
-            return
-        if self.shown_t == t_s:
-            return
+            if self.shown_t is None:
+                return False
+            self.root.visible = False
+            self.shown_t = None
+            return True
         at = poses.pose_at(t_s, interpolate=True)
         if at is None:
-            return
+            return False
         frame = make_frame(at.run_id, at.t_s, at.pose, poses.model_cfg, at.target_deg, at.friction)
-        n = self._n
         with self._client.atomic():
-            self.links.batched_positions = frame.positions[:n]
-            self.links.batched_wxyzs = frame.wxyzs[:n]
-            self.wheels.batched_positions = frame.positions[n:]
-            self.wheels.batched_wxyzs = quat_mul(frame.wxyzs[n:], self._wheel_tilts)
+            self.body.place(frame.positions, frame.wxyzs)
             self.root.visible = True
         self.shown_t = t_s
-        self.frames += 1
+        return True
 
     def remove(self) -> None:
-        for node in (self.wheels, self.links, self.root):
-            node.remove()
+        self.body.remove()
+        self.root.remove()

@@ -40,6 +40,68 @@ TARGET_ARROW_M = 0.6
 TRAIL_THICKNESS_M = 0.012
 
 
+class BodyMeshes:
+    """One snake's links and wheels: two batched meshes under ``root`` in ``scene`` (a server's or a
+    client's), in ``link_colors`` and ``wheel_colors``; ``opacity`` (None: opaque) and ``thickness``
+    (a factor on the links' and wheels' radii and the wheels' width) let a ghost use them too."""
+
+    def __init__(
+        self,
+        scene: Any,
+        root: str,
+        model: SnakeModelConfig,
+        link_colors: Any,
+        wheel_colors: Any,
+        opacity: float | None = None,
+        thickness: float = 1.0,
+    ) -> None:
+        n = self.n_links = model.n_links
+        identity = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 1))
+        verts, faces = capsule_mesh(model.link_length_m, thickness * model.link_radius_m)
+        self.links = scene.add_batched_meshes_simple(
+            f"{root}/links",
+            verts,
+            faces,
+            batched_wxyzs=identity,
+            batched_positions=np.zeros((n, 3)),
+            batched_colors=link_colors,
+            opacity=opacity,
+            cast_shadow=False,
+            receive_shadow=False,
+            lod="off",
+        )
+        verts, faces = wheel_mesh(
+            thickness * model.wheel_radius_m, thickness * max(2 * model.wheel_width_m, 0.01)
+        )
+        self.tilts = wheel_mesh_tilts(model)
+        self.wheels = scene.add_batched_meshes_simple(
+            f"{root}/wheels",
+            verts,
+            faces,
+            batched_wxyzs=np.tile(identity[:1], (2 * n, 1)),
+            batched_positions=np.zeros((2 * n, 3)),
+            batched_colors=wheel_colors,
+            opacity=opacity,
+            flat_shading=True,
+            cast_shadow=False,
+            receive_shadow=False,
+            lod="off",
+        )
+
+    def place(self, positions: np.ndarray, wxyzs: np.ndarray) -> None:
+        """Bodies at ``positions`` (30, 3) and ``wxyzs`` (30, 4): the links, then the wheels (a
+        :class:`Frame`'s, relative to ``root``'s frame)."""
+        n = self.n_links
+        self.links.batched_positions = positions[:n]
+        self.links.batched_wxyzs = wxyzs[:n]
+        self.wheels.batched_positions = positions[n:]
+        self.wheels.batched_wxyzs = quat_mul(wxyzs[n:], self.tilts)
+
+    def remove(self) -> None:
+        self.wheels.remove()
+        self.links.remove()
+
+
 class SnakeScene:
     """Builds the scene nodes on ``server.viewer.scene`` and moves them to each :class:`Frame`.
 
@@ -103,32 +165,7 @@ class SnakeScene:
         identity = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 1))
         colors = np.tile(np.array(LINK_RGB, dtype=np.uint8), (n, 1))
         colors[0] = HEAD_RGB
-        verts, faces = capsule_mesh(m.link_length_m, m.link_radius_m)
-        self.links = scene.add_batched_meshes_simple(
-            "/snake/links",
-            verts,
-            faces,
-            batched_wxyzs=identity,
-            batched_positions=np.zeros((n, 3)),
-            batched_colors=colors,
-            cast_shadow=False,
-            receive_shadow=False,
-            lod="off",
-        )
-        verts, faces = wheel_mesh(m.wheel_radius_m, max(2 * m.wheel_width_m, 0.01))
-        self._wheel_tilts = wheel_mesh_tilts(m)
-        self.wheels = scene.add_batched_meshes_simple(
-            "/snake/wheels",
-            verts,
-            faces,
-            batched_wxyzs=np.tile(identity[:1], (2 * n, 1)),
-            batched_positions=np.zeros((2 * n, 3)),
-            batched_colors=WHEEL_RGB,
-            flat_shading=True,
-            cast_shadow=False,
-            receive_shadow=False,
-            lod="off",
-        )
+        self.body = BodyMeshes(scene, "/snake", m, colors, WHEEL_RGB)
         self._bar_links, self._bar_offsets = mn_bar_layout(self.n_segments, m)
         nb = 2 * self.n_segments
         self._bar_width_m = 0.8 * n * m.link_length_m / self.n_segments
@@ -174,10 +211,7 @@ class SnakeScene:
             )
         with self.server.atomic():
             self.snake_root.position = origin
-            self.links.batched_positions = local[:n]
-            self.links.batched_wxyzs = wxyz[:n]
-            self.wheels.batched_positions = local[n:]
-            self.wheels.batched_wxyzs = quat_mul(wxyz[n:], self._wheel_tilts)
+            self.body.place(local, wxyz)
             if bars is not None:
                 self.bars.batched_positions, self.bars.batched_wxyzs = bars[0], bars[1]
                 self.bars.batched_scales, self.bars.batched_colors = bars[2], bars[3]
@@ -188,7 +222,8 @@ class SnakeScene:
     def remove(self) -> None:
         """Remove every node this scene added (a browser's own scene, when it goes back to live)."""
         self.clear_trail()
-        for node in (self.bars, self.wheels, self.links, self.snake_root, self.target, self.grid):
+        self.body.remove()
+        for node in (self.bars, self.snake_root, self.target, self.grid):
             node.remove()
 
     def clear_trail(self) -> None:
@@ -217,6 +252,14 @@ class SnakeScene:
                 f"{self.trail_root}/c{index}", points=seg, colors=colors, thickness=TRAIL_THICKNESS_M
             )
             self._trail_sent[index] = len(pts)
+
+    @property
+    def links(self) -> Any:
+        return self.body.links
+
+    @property
+    def wheels(self) -> Any:
+        return self.body.wheels
 
     @property
     def trail_nodes(self) -> int:

@@ -199,9 +199,7 @@ class ViserViewer:
             ghost = self._ghosts[client_id] = GhostSnake(view.client, poses)
         scrub = self._scrubs.get(client_id)
         t = scrub.shown_t if scrub is not None else self._live_t
-        before = ghost.frames
-        ghost.show(poses, t)
-        if ghost.frames != before or ghost.shown_t is None:
+        if ghost.show(poses, t):
             self.views.ghost_drawn(view.key, wanted.run_id, ghost.shown_t)
 
     def _start_scrub(self, client: viser.ClientHandle, client_id: int, poses: RunPoses) -> _Scrub:
